@@ -1,0 +1,34 @@
+"""Geometry core: cameras, projection, undistortion, triangulation, joint conventions."""
+from .calibration_io import (
+    CalibrationError,
+    read_panoptic_calibration,
+    read_shelf_campus_calibration,
+    write_panoptic_calibration,
+    write_shelf_campus_calibration,
+)
+from .camera import Camera, CameraError, select_cameras, stack_cameras
+from .joints import (
+    CAMPUS14,
+    COCO19,
+    PANOPTIC15,
+    PANOPTIC15_TO_SHELF14_PUBLISHED,
+    SHELF14,
+    JointConvention,
+    conversion_indices,
+    convert_joints,
+    get_convention,
+)
+from .projection import distort_normalized, in_image, project_points, world_to_camera
+from .rigs import CaptureSpace, Rig, available_rigs, load_calibration, load_rig
+from .triangulation import triangulate
+from .undistort import undistort_normalized, undistort_points
+
+__all__ = [
+    "CalibrationError", "Camera", "CameraError", "CaptureSpace", "Rig", "JointConvention",
+    "PANOPTIC15", "COCO19", "SHELF14", "CAMPUS14", "PANOPTIC15_TO_SHELF14_PUBLISHED",
+    "available_rigs", "conversion_indices", "convert_joints", "distort_normalized", "get_convention",
+    "in_image", "load_calibration", "load_rig", "project_points", "read_panoptic_calibration",
+    "read_shelf_campus_calibration", "select_cameras", "stack_cameras", "triangulate",
+    "undistort_normalized", "undistort_points", "world_to_camera", "write_panoptic_calibration",
+    "write_shelf_campus_calibration",
+]
