@@ -1,0 +1,107 @@
+"""Training losses at every decoder layer (``mvgformer-reference.md`` section 2.2).
+
+- 3D: L1 in mm over the positive (query, person) pairs, weighted by the 3D joint visibility;
+- 2D: L1 in network-input pixels between each view's refined 2D joints and the person's
+  projected ground truth, weighted by *that view's* 2D visibility. (The published code
+  concatenates the weights view-major but the predictions query-major, so its weights are
+  misaligned whenever visibility differs between views; here both are indexed (pair, view).)
+- classification: sigmoid focal loss (alpha 0.25, gamma 2) on the 2 logits of every query,
+  positives ``[0, 1]``, all others ``[0, 0]``.
+All are normalised by the number of ground-truth persons in the (global) batch.
+"""
+from __future__ import annotations
+
+from typing import Dict, List, Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+LAYER_WEIGHTINGS = ("none", "exp", "linear", "final_only")
+
+
+def inverse_sigmoid(x: Tensor, eps: float = 1e-5) -> Tensor:
+    """``log(x / (1 - x))`` with the published clamping."""
+    x = x.clamp(0, 1)
+    return torch.log(x.clamp(min=eps) / (1 - x).clamp(min=eps))
+
+
+def sigmoid_focal_loss(logits: Tensor, targets: Tensor, alpha: float = 0.25, gamma: float = 2.0) -> Tensor:
+    """Element-wise sigmoid focal loss (Lin et al. 2017); same shape as ``logits``."""
+    p = logits.sigmoid()
+    ce = F.binary_cross_entropy_with_logits(logits, targets, reduction="none")
+    p_t = p * targets + (1 - p) * (1 - targets)
+    loss = ce * (1 - p_t) ** gamma
+    if alpha >= 0:
+        loss = loss * (alpha * targets + (1 - alpha) * (1 - targets))
+    return loss
+
+
+def layer_weights(num_layers: int, method: str) -> List[float]:
+    """Per-layer loss weights: ``none`` (all 1, published), ``exp`` (0.5^(N-1-l)),
+    ``linear`` ((l+1)/N), ``final_only``."""
+    if method not in LAYER_WEIGHTINGS:
+        raise ValueError(f"layer weighting must be one of {LAYER_WEIGHTINGS}, got '{method}'")
+    if method == "none":
+        return [1.0] * num_layers
+    if method == "exp":
+        return [0.5 ** (num_layers - 1 - l) for l in range(num_layers)]
+    if method == "linear":
+        return [(l + 1) / num_layers for l in range(num_layers)]
+    return [0.0] * (num_layers - 1) + [1.0]
+
+
+def layer_losses(
+    layer: Dict[str, Tensor],
+    batch: Dict[str, Tensor],
+    pair_batch: Tensor,
+    pair_person: Tensor,
+    pair_mask: Tensor,
+    positives: Tensor,
+    num_samples: float,
+) -> Dict[str, Tensor]:
+    """Losses of one layer.
+
+    Args:
+        layer: ``pair_poses_3d`` (B, R, J, 3), ``pair_poses_2d`` (B, V, R, J, 2) for the R
+            padded positive pairs of each sample, ``logits`` (B, Q, 2).
+        batch: ``poses_3d`` (B, P, J, 3), ``joints_vis`` (B, P, J), ``poses_2d``
+            (B, V, P, J, 2), ``joints_2d_vis`` (B, V, P, J).
+        pair_batch, pair_person: (B, R) long, the sample and person of each pair.
+        pair_mask: (B, R) bool, real pairs (not padding).
+        positives: (B, Q) float, 1 for queries with at least one positive pair.
+        num_samples: number of ground-truth persons, >= 1.
+    Returns:
+        ``loss_3d``, ``loss_2d``, ``loss_ce`` scalars.
+    """
+    m = pair_mask.to(layer["logits"].dtype)
+    gt3 = batch["poses_3d"][pair_batch, pair_person]  # (B, R, J, 3)
+    vis3 = batch["joints_vis"][pair_batch, pair_person].to(gt3.dtype) * m[..., None]  # (B, R, J)
+    J = gt3.shape[-2]
+    loss_3d = ((layer["pair_poses_3d"] - gt3).abs() * vis3[..., None]).sum() / (num_samples * J * 3)
+
+    V = batch["poses_2d"].shape[1]
+    vb = torch.arange(V, device=gt3.device)[None, :, None]  # (1, V, 1)
+    gt2 = batch["poses_2d"][pair_batch[:, None, :], vb, pair_person[:, None, :]]  # (B, V, R, J, 2)
+    vis2 = batch["joints_2d_vis"][pair_batch[:, None, :], vb, pair_person[:, None, :]].to(gt3.dtype)
+    vis2 = vis2 * m[:, None, :, None]  # (B, V, R, J)
+    loss_2d = ((layer["pair_poses_2d"] - gt2).abs() * vis2[..., None]).sum() / (num_samples * V * J * 2)
+    loss_2d = torch.where(loss_2d > 1e5, torch.zeros_like(loss_2d), loss_2d)  # published divergence guard
+
+    targets = torch.zeros_like(layer["logits"])
+    targets[..., 1] = positives
+    loss_ce = sigmoid_focal_loss(layer["logits"], targets).sum() / num_samples
+    return {"loss_3d": loss_3d, "loss_2d": loss_2d, "loss_ce": loss_ce}
+
+
+def total_loss(
+    per_layer: Sequence[Dict[str, Tensor]], weights: Dict[str, float], weighting: str = "none"
+) -> Dict[str, Tensor]:
+    """Weighted sum over layers and terms; also returns each term of the last layer."""
+    lw = layer_weights(len(per_layer), weighting)
+    total = sum(
+        w * sum(weights[k] * terms[k] for k in ("loss_3d", "loss_2d", "loss_ce")) for w, terms in zip(lw, per_layer)
+    )
+    out = {"loss": total}
+    out.update({k: v.detach() for k, v in per_layer[-1].items()})
+    return out

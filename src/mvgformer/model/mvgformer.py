@@ -1,0 +1,226 @@
+"""The MVGFormer network: backbone, queries, decoder layers, between-layer query filtering.
+
+Data flow (``mvgformer-reference.md`` section 1.1): V views -> backbone features; Q queries of
+J joints (appearance embedding + 3D anchors); N decoder layers, each an appearance module and a
+geometry module. At evaluation, queries whose score falls below ``score_threshold`` are dropped
+between layers and later layers compute only the queries left (the published code pushes all Q
+queries through every layer). In training, every query is classified at every layer and the
+positive (assigned) queries are refined and triangulated.
+"""
+from __future__ import annotations
+
+import copy
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import torch
+from torch import Tensor, nn
+
+from .backbone import PoseResNet
+from .decoder import DecoderLayer
+from .losses import inverse_sigmoid
+from .queries import QueryEmbedding, grid_anchors, noisy_gt_anchors
+
+QUERY_INITS = ("grid", "refine", "gt_noise")
+CAMERA_KEYS = ("K", "R", "t", "dist", "image_size", "affine")
+
+
+def _gather_points(x: Tensor, idx: Tensor, num_joints: int) -> Tuple[Tensor, Tensor]:
+    """Gather query points. x: (B, Q * J, D); idx: (B, Qa) -> ((B, Qa * J, D), point idx (B, Qa * J))."""
+    pts = (idx.unsqueeze(-1) * num_joints + torch.arange(num_joints, device=idx.device)).flatten(1)
+    return x.gather(1, pts.unsqueeze(-1).expand(-1, -1, x.shape[-1])), pts
+
+
+class MVGFormer(nn.Module):
+    """Multiple-view geometry transformer.
+
+    Args:
+        backbone: a :class:`PoseResNet`.
+        num_queries, num_layers, num_joints: Q, N, J.
+        d_model, n_heads, n_points, ffn_dim, dropout: decoder sizes (published 256, 8, 8, 1024, 0.1).
+        feature_levels: which backbone levels the decoder samples (published (0, 1, 2)).
+        fusion, use_ffn, geometry, mask_outside_views, level_correction: see :class:`DecoderLayer`.
+        share_layers: one set of layer weights used by every layer.
+        embedding: ``person`` | ``joint`` | ``human`` (see :class:`QueryEmbedding`).
+        query_init: ``grid`` | ``refine`` | ``gt_noise``; ``gt_noise_sigma`` in mm.
+        space_center, space_size: default capture space (mm) when a batch has none.
+        score_threshold: between-layer filtering threshold at evaluation.
+        filter_queries: drop low-scoring queries between layers at evaluation.
+    """
+
+    def __init__(
+        self,
+        backbone: PoseResNet,
+        num_queries: int = 1024,
+        num_layers: int = 4,
+        num_joints: int = 15,
+        d_model: int = 256,
+        n_heads: int = 8,
+        n_points: int = 8,
+        ffn_dim: int = 1024,
+        dropout: float = 0.1,
+        feature_levels: Sequence[int] = (0, 1, 2),
+        fusion: str = "mlp",
+        use_ffn: bool = True,
+        geometry: str = "triangulation",
+        mask_outside_views: bool = False,
+        level_correction: bool = True,
+        share_layers: bool = False,
+        embedding: str = "person",
+        query_init: str = "grid",
+        gt_noise_sigma: float = 100.0,
+        space_center: Sequence[float] = (0.0, -500.0, 800.0),
+        space_size: Sequence[float] = (8000.0, 8000.0, 2000.0),
+        score_threshold: float = 0.1,
+        filter_queries: bool = True,
+        undistort_iterations: int = 5,
+    ):
+        super().__init__()
+        if query_init not in QUERY_INITS:
+            raise ValueError(f"query_init must be one of {QUERY_INITS}, got '{query_init}'")
+        self.backbone = backbone
+        self.Q, self.N, self.J, self.C = num_queries, num_layers, num_joints, d_model
+        self.feature_levels = tuple(feature_levels)
+        channels = [backbone.feature_channels[i] for i in self.feature_levels]
+        self.input_proj = nn.ModuleList(
+            nn.Identity() if c == d_model else nn.Conv2d(c, d_model, 1) for c in channels
+        )
+        self.query_embed = QueryEmbedding(embedding, num_queries, num_joints, d_model)
+        layer = DecoderLayer(
+            d_model, n_heads, len(self.feature_levels), n_points, ffn_dim, dropout, fusion, use_ffn,
+            geometry, mask_outside_views, level_correction, undistort_iterations,
+        )
+        self.share_layers = share_layers
+        self.layers = nn.ModuleList([layer] if share_layers else [copy.deepcopy(layer) for _ in range(num_layers)])
+        self.query_init, self.gt_noise_sigma = query_init, gt_noise_sigma
+        self.register_buffer("space_center", torch.tensor(space_center, dtype=torch.float32), persistent=False)
+        self.register_buffer("space_size", torch.tensor(space_size, dtype=torch.float32), persistent=False)
+        self.score_threshold, self.filter_queries = score_threshold, filter_queries
+
+    # ------------------------------------------------------------------ inputs
+    def features(self, images: Tensor) -> List[Tensor]:
+        """images (B, V, 3, H, W) -> per level (B * V, C, H_l, W_l), view-major per sample."""
+        flat = images.flatten(0, 1)  # (B * V, 3, H, W)
+        with torch.set_grad_enabled(torch.is_grad_enabled() and not self.backbone.frozen):
+            feats, _ = self.backbone(flat)
+        return [proj(feats[i]) for proj, i in zip(self.input_proj, self.feature_levels)]
+
+    def initial_anchors(self, batch: Dict[str, Tensor]) -> Tensor:
+        """(B, Q, J, 3) initial 3D queries in mm."""
+        B = batch["images"].shape[0]
+        center = batch.get("space_center", self.space_center.expand(B, 3)).float()
+        size = batch.get("space_size", self.space_size.expand(B, 3)).float()
+        grid = grid_anchors(self.Q, center, size)  # (B, Q, J, 3)
+        if self.query_init == "refine":
+            if "init_poses" not in batch:
+                raise KeyError("query_init='refine' needs batch['init_poses'] (B, Q', J, 3)")
+            init = batch["init_poses"].float()[:, : self.Q]
+            valid = batch.get("init_valid", torch.ones(init.shape[:2], dtype=torch.bool, device=init.device))
+            grid[:, : init.shape[1]] = torch.where(valid[..., None, None], init, grid[:, : init.shape[1]])
+            return grid
+        if self.query_init == "gt_noise":
+            return noisy_gt_anchors(self.Q, batch["poses_3d"].float(), batch["person_valid"], self.gt_noise_sigma, grid)
+        return grid
+
+    # ------------------------------------------------------------------ forward
+    def forward(
+        self, batch: Dict[str, Tensor], pairs: Optional[List[Tuple[Tensor, Tensor]]] = None
+    ) -> Dict[str, object]:
+        """Run the network.
+
+        Args:
+            batch: the data contract (``images``, camera tensors, optional ``space_center`` /
+                ``space_size`` (B, 3), ``init_poses`` for refiner mode).
+            pairs: training only: per sample (query_ids, person_ids) positive pairs; their
+                queries are refined and their per-pair outputs returned for the losses.
+        Returns:
+            ``layers``: per layer a dict with ``poses_3d`` (B, Q, J, 3), ``scores`` (B, Q),
+            ``logits`` (B, Q, 2), ``poses_2d`` (B, V, Q, J, 2), ``view_conf`` (B, V, Q, J),
+            ``active`` (B, Q) and, with ``pairs``, ``pair_poses_3d`` (B, R, J, 3) and
+            ``pair_poses_2d`` (B, V, R, J, 2); ``anchors`` (B, Q, J, 3); ``pair_batch``,
+            ``pair_person``, ``pair_query``, ``pair_mask`` (B, R).
+        """
+        images = batch["images"]
+        B, V, _, H, W = images.shape
+        Q, J, C = self.Q, self.J, self.C
+        dev = images.device
+        cams = {k: batch[k] for k in CAMERA_KEYS}
+        feats = self.features(images)
+        anchors = self.initial_anchors(batch)
+        pos, tgt = self.query_embed()  # (Q * J, C) each
+        pos = pos.unsqueeze(0).expand(B, -1, -1)
+        tgt_full = tgt.unsqueeze(0).expand(B, -1, -1).contiguous()
+        ref_full = anchors.flatten(1, 2)  # (B, Q * J, 3)
+
+        out: Dict[str, object] = {"anchors": anchors}
+        refine_idx = None
+        if pairs is not None:
+            R = max(1, max(int(q.numel()) for q, _ in pairs))
+            pair_query = torch.zeros(B, R, dtype=torch.long, device=dev)
+            pair_person = torch.zeros(B, R, dtype=torch.long, device=dev)
+            pair_mask = torch.zeros(B, R, dtype=torch.bool, device=dev)
+            for b, (q, p) in enumerate(pairs):  # per sample: the number of pairs differs
+                pair_query[b, : q.numel()] = q
+                pair_person[b, : p.numel()] = p
+                pair_mask[b, : q.numel()] = True
+            refine_idx = pair_query
+            out.update(pair_query=pair_query, pair_person=pair_person, pair_mask=pair_mask,
+                       pair_batch=torch.arange(B, device=dev)[:, None].expand(B, R))
+
+        sel = torch.arange(Q, device=dev).unsqueeze(0).expand(B, Q)  # (B, Qa) active query ids
+        active = torch.ones(B, Q, dtype=torch.bool, device=dev)
+        scores = torch.zeros(B, Q, device=dev)
+        poses_2d = torch.zeros(B, V, Q * J, 2, device=dev)
+        view_conf = torch.zeros(B, V, Q * J, device=dev)
+        layers_out = []
+        filtering = self.filter_queries and pairs is None and not self.training
+        for l in range(self.N):
+            layer = self.layers[0 if self.share_layers else l]
+            tgt_a, pts = _gather_points(tgt_full, sel, J)
+            pos_a, _ = _gather_points(pos, sel, J)
+            ref_a, _ = _gather_points(ref_full, sel, J)
+            res = layer(tgt_a, pos_a, ref_a, feats, cams, (W, H), J, refine_idx)
+            tgt_full = tgt_full.scatter(1, pts.unsqueeze(-1).expand(-1, -1, C), res.tgt)
+            ref_full = ref_full.scatter(1, pts.unsqueeze(-1).expand(-1, -1, 3), res.ref)
+            prob_full = torch.zeros(B, Q, 2, device=dev, dtype=res.prob.dtype)
+            prob_full = prob_full.scatter(1, sel.unsqueeze(-1).expand(-1, -1, 2), res.prob)
+            scores = scores.scatter(1, sel, res.prob[..., 1].to(scores.dtype))
+            layer_out: Dict[str, Tensor] = {}
+            if refine_idx is None:
+                vpts = pts.unsqueeze(1).expand(-1, V, -1)
+                poses_2d = poses_2d.scatter(2, vpts.unsqueeze(-1).expand(-1, -1, -1, 2), res.uv.to(poses_2d.dtype))
+                view_conf = view_conf.scatter(2, vpts, res.conf.to(view_conf.dtype))
+            else:
+                R = refine_idx.shape[1]
+                layer_out["pair_poses_3d"] = res.refined_3d.view(B, R, J, 3)
+                layer_out["pair_poses_2d"] = res.uv.view(B, V, R, J, 2)
+            layer_out.update(
+                poses_3d=ref_full.view(B, Q, J, 3),
+                scores=scores.clone(),
+                logits=inverse_sigmoid(prob_full) if pairs is not None else prob_full,
+                poses_2d=poses_2d.view(B, V, Q, J, 2),
+                view_conf=view_conf.view(B, V, Q, J),
+                active=active.clone(),
+            )
+            layers_out.append(layer_out)
+            if filtering and l < self.N - 1:
+                sel, active = self._filter(scores, active)
+        out["layers"] = layers_out
+        return out
+
+    def _filter(self, scores: Tensor, active: Tensor) -> Tuple[Tensor, Tensor]:
+        """Keep active queries scoring above the threshold (at least the best one per sample).
+
+        Returns:
+            sel (B, Qa) query ids, padded with each sample's first kept id; active (B, Q).
+        """
+        masked = torch.where(active, scores, torch.full_like(scores, -1.0))
+        keep = active & (scores > self.score_threshold)
+        best = masked.argmax(1)
+        keep[torch.arange(keep.shape[0], device=keep.device), best] = True
+        order = torch.argsort(keep.to(torch.int8), dim=1, descending=True, stable=True)  # kept first, by id
+        count = keep.sum(1)  # (B,)
+        Qa = int(count.max())
+        sel = order[:, :Qa]
+        pad = torch.arange(Qa, device=sel.device)[None] >= count[:, None]
+        sel = torch.where(pad, sel[:, :1], sel)
+        return sel, keep

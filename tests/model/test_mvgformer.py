@@ -1,0 +1,116 @@
+import pytest
+import torch
+
+from mvgformer.model import assign
+from mvgformer.model.geometry_module import project_to_views
+
+from .conftest import make_batch, tiny_model
+
+
+def test_eval_forward_shapes(batch):
+    model = tiny_model().eval()
+    with torch.no_grad():
+        out = model(batch)
+    assert len(out["layers"]) == 2
+    for layer in out["layers"]:
+        assert layer["poses_3d"].shape == (2, 16, 15, 3)
+        assert layer["scores"].shape == (2, 16) and ((layer["scores"] >= 0) & (layer["scores"] <= 1)).all()
+        assert layer["poses_2d"].shape == (2, 5, 16, 15, 2)
+        assert layer["view_conf"].shape == (2, 5, 16, 15)
+        assert layer["active"].shape == (2, 16) and layer["active"].dtype == torch.bool
+        torch.testing.assert_close(layer["view_conf"].sum(1), torch.ones(2, 16, 15))
+        assert torch.isfinite(layer["poses_3d"]).all()
+
+
+def test_training_forward_gives_pair_outputs_and_gradients_reach_g_theta(batch):
+    model = tiny_model().train()
+    anchors = model.initial_anchors(batch)
+    pairs = assign(anchors, batch["poses_3d"], batch["person_valid"], "knn", 3)
+    out = model(batch, pairs)
+    last = out["layers"][-1]
+    assert last["pair_poses_3d"].shape == (2, 6, 15, 3)
+    assert last["pair_poses_2d"].shape == (2, 5, 6, 15, 2)
+    (last["pair_poses_3d"] - batch["poses_3d"][0, 0]).abs().mean().backward()
+    head = model.layers[-1].pose_embed.MLP.layers
+    assert head[-1].weight.grad is not None and head[-1].weight.grad[:2].abs().sum() > 0  # 2D offsets
+    assert head[-1].weight.grad[2].abs().sum() > 0  # confidence logit, through the weighted DLT
+    assert head[0].weight.grad.abs().sum() > 0
+
+
+def test_geometry_module_recovers_ground_truth_from_a_2d_oracle(batch):
+    """g_theta replaced by an oracle that moves every projection onto the true 2D joint."""
+    model = tiny_model(num_queries=2, num_layers=1).eval()
+    layer = model.layers[0]
+    gt = batch["poses_3d"]  # (B, 2, 15, 3): query q aims at person q
+    start = model.initial_anchors(batch)[:, :2]
+    r, _ = project_to_views(start.flatten(1, 2), batch, (112, 64))  # (B, V, 30, 2)
+    target = batch["poses_2d"].flatten(2, 3)  # (B, V, 30, 2) network px
+
+    class Oracle(torch.nn.Module):
+        def forward(self, s):
+            offset = target - r * torch.tensor([112.0, 64.0])
+            return torch.cat([offset, torch.zeros_like(offset[..., :1])], -1)
+
+    layer.pose_embed = Oracle()
+    with torch.no_grad():
+        out = model(batch)
+    torch.testing.assert_close(out["layers"][0]["poses_3d"][:, :2], gt, atol=1e-1, rtol=0)
+
+
+def test_permuting_views_leaves_outputs_unchanged(batch):
+    model = tiny_model().eval()
+    perm = torch.tensor([3, 0, 4, 2, 1])
+    permuted = {k: (v[:, perm] if k in ("images", "K", "R", "t", "dist", "image_size", "affine", "poses_2d", "joints_2d_vis") else v)
+                for k, v in batch.items()}
+    with torch.no_grad():
+        a = model(batch)["layers"][-1]
+        b = model(permuted)["layers"][-1]
+    torch.testing.assert_close(a["poses_3d"], b["poses_3d"], atol=1e-2, rtol=1e-4)
+    torch.testing.assert_close(a["scores"], b["scores"], atol=1e-5, rtol=1e-4)
+    torch.testing.assert_close(a["view_conf"][:, perm], b["view_conf"], atol=1e-5, rtol=1e-4)
+
+
+def test_filtering_keeps_survivor_predictions_identical(batch):
+    model = tiny_model(num_queries=25, num_layers=3, score_threshold=0.5).eval()
+    with torch.no_grad():
+        filtered = model(batch)["layers"]
+        model.filter_queries = False
+        full = model(batch)["layers"]
+    active = filtered[-1]["active"]
+    assert 0 < active.sum() < active.numel()
+    torch.testing.assert_close(filtered[-1]["poses_3d"][active], full[-1]["poses_3d"][active], atol=1e-3, rtol=1e-5)
+    torch.testing.assert_close(filtered[-1]["scores"][active], full[-1]["scores"][active], atol=1e-5, rtol=1e-5)
+
+
+@pytest.mark.parametrize("over", [dict(fusion="attention"), dict(fusion="mean"), dict(use_ffn=False),
+                                  dict(share_layers=True), dict(embedding="joint"), dict(embedding="human"),
+                                  dict(geometry="regression"), dict(query_init="gt_noise"),
+                                  dict(mask_outside_views=True), dict(feature_levels=(0,))])
+def test_variants_run_forward_and_backward(batch, over):
+    model = tiny_model(**over).train()
+    pairs = assign(model.initial_anchors(batch), batch["poses_3d"], batch["person_valid"], "knn", 2)
+    out = model(batch, pairs)
+    loss = out["layers"][-1]["pair_poses_3d"].abs().mean() + out["layers"][-1]["logits"].sum()
+    loss.backward()
+    assert all(torch.isfinite(p.grad).all() for p in model.parameters() if p.grad is not None)
+
+
+def test_shared_layers_have_one_set_of_weights():
+    assert len(tiny_model(share_layers=True).layers) == 1
+    assert len(tiny_model().layers) == 2
+
+
+def test_refine_mode_starts_from_given_poses(batch):
+    model = tiny_model(query_init="refine")
+    batch = dict(batch, init_poses=batch["poses_3d"])
+    anchors = model.initial_anchors(batch)
+    torch.testing.assert_close(anchors[:, :2], batch["poses_3d"])
+    with pytest.raises(KeyError, match="init_poses"):
+        tiny_model(query_init="refine").initial_anchors(make_batch())
+
+
+def test_bad_options_raise():
+    with pytest.raises(ValueError, match="fusion"):
+        tiny_model(fusion="max")
+    with pytest.raises(ValueError, match="query_init"):
+        tiny_model(query_init="random")
