@@ -1,0 +1,12 @@
+"""Synthetic multi-view multi-person data: procedural people, real rigs, OpenCV renderer, export."""
+from .dataset import SyntheticMultiViewDataset
+from .export import LAYOUTS, export_dataset
+from .renderer import RenderConfig, Renderer
+from .scene import Appearance, Person, PlacementArea, Scene, SceneConfig, placement_area, resolve_rig, sample_scene
+from .skeleton import FACE_JOINTS, POINT_NAMES, POSTURES, Body, sample_body
+
+__all__ = [
+    "Appearance", "Body", "FACE_JOINTS", "LAYOUTS", "POINT_NAMES", "POSTURES", "Person", "PlacementArea",
+    "RenderConfig", "Renderer", "Scene", "SceneConfig", "SyntheticMultiViewDataset", "export_dataset",
+    "placement_area", "resolve_rig", "sample_body", "sample_scene",
+]

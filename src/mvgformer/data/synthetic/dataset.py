@@ -1,0 +1,162 @@
+"""A map-style dataset of synthetic multi-view frames, rendered on the fly for any rig.
+
+``dataset[i]`` is frame ``i`` of the dataset ``seed``: the scene comes from
+``default_rng([seed, i])`` (:mod:`.scene`), the images are drawn straight at the network input
+size with the cameras ``K' = A K`` (:mod:`..transforms`), so they look as if rendered at full
+resolution and then warped, exactly like real images. The sample follows the data contract of
+``design.md`` (all geometry in original-image pixels, 2D ground truth in network pixels).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from ...geometry import PANOPTIC15, Camera, CameraError, CaptureSpace, Rig, project_points, stack_cameras
+from ..transforms import affine_points, content_box, get_affine, normalize_images, transform_camera
+from .renderer import RenderConfig, Renderer
+from .scene import Scene, SceneConfig, placement_area, resolve_rig, sample_scene
+
+NUM_JOINTS = PANOPTIC15.num_joints
+
+
+class SyntheticMultiViewDataset(Dataset):
+    """Synthetic frames of people seen by a camera rig.
+
+    Args:
+        rig: a packaged rig name (``panoptic``, ``shelf``, ``campus``), a calibration file, or a Rig.
+        cameras: names of the cameras to render, in order (the arrangement); None for all.
+        arrangement: name of the arrangement, for ``meta`` (default: ``"all"`` or ``"custom"``).
+        num_frames: dataset length. seed: dataset seed.
+        input_size: network input (width, height) the images are rendered at.
+        scene: :class:`SceneConfig` or a mapping of its fields. render: :class:`RenderConfig` or mapping.
+        rig_image_size: (width, height) for a Shelf / Campus format calibration file.
+        space: capture space override (CaptureSpace or mapping with ``center`` and ``size``).
+        name: the ``dataset`` entry of ``meta``. sequence: the ``sequence`` entry (default
+            ``synthetic_<rig>_s<seed>``).
+    """
+
+    def __init__(
+        self,
+        rig: Union[str, Path, Rig] = "panoptic",
+        cameras: Optional[Sequence[str]] = None,
+        arrangement: Optional[str] = None,
+        num_frames: int = 1000,
+        seed: int = 0,
+        input_size: Tuple[int, int] = (320, 192),
+        scene: Optional[Union[SceneConfig, Mapping]] = None,
+        render: Optional[Union[RenderConfig, Mapping]] = None,
+        rig_image_size: Optional[Tuple[int, int]] = None,
+        space: Optional[Union[CaptureSpace, Mapping]] = None,
+        name: str = "synthetic",
+        sequence: Optional[str] = None,
+    ) -> None:
+        if int(num_frames) < 1:
+            raise ValueError(f"synthetic dataset: num_frames must be >= 1, got {num_frames}")
+        self.rig = resolve_rig(rig, rig_image_size, space)
+        names = list(cameras) if cameras is not None else self.rig.camera_names
+        if not names:
+            raise CameraError(f"rig '{self.rig.name}': the arrangement names no camera")
+        if len(set(names)) != len(names):
+            raise CameraError(f"rig '{self.rig.name}': the arrangement repeats a camera: {names}")
+        self.cameras: List[Camera] = self.rig.select(names)
+        self.arrangement = arrangement or ("all" if cameras is None else "custom")
+        self.num_frames = int(num_frames)
+        self.seed = int(seed)
+        self.input_size = (int(input_size[0]), int(input_size[1]))
+        self.scene_config = scene if isinstance(scene, SceneConfig) else SceneConfig.from_dict(scene)
+        self.render_config = render if isinstance(render, RenderConfig) else RenderConfig.from_dict(render)
+        self.name = name
+        self.sequence = sequence or f"synthetic_{self.rig.name}_s{self.seed}"
+        self.affines = np.stack([get_affine(c.image_size, self.input_size) for c in self.cameras])  # (V, 3, 3)
+        self.render_cameras = [transform_camera(c, a, self.input_size) for c, a in zip(self.cameras, self.affines)]
+        self._tensors = stack_cameras(self.cameras, torch.float64)
+        self._tensors32 = stack_cameras(self.cameras, torch.float32)
+        self.area = placement_area(self.rig, self.scene_config)  # fails early on a bad configuration
+        self._renderer: Optional[Renderer] = None
+
+    @property
+    def renderer(self) -> Renderer:
+        """The renderer (built on first use, so each DataLoader worker builds its own)."""
+        if self._renderer is None:
+            boxes = [content_box(c.image_size, self.input_size) for c in self.cameras]
+            self._renderer = Renderer(
+                self.render_cameras, self.seed, self.rig.space.center[:2], self.scene_config.floor_z,
+                self.render_config, boxes, room_cameras=self.rig.cameras,
+            )
+        return self._renderer
+
+    @property
+    def camera_names(self) -> List[str]:
+        return [c.name for c in self.cameras]
+
+    def __len__(self) -> int:
+        return self.num_frames
+
+    def _check_index(self, index: int) -> int:
+        index = int(index)
+        if not 0 <= index < self.num_frames:
+            raise IndexError(f"frame {index} out of range [0, {self.num_frames})")
+        return index
+
+    def scene(self, index: int) -> Scene:
+        """The persons of frame ``index`` (no rendering)."""
+        return sample_scene(self.seed, self._check_index(index), self.rig, self.scene_config, self.area)
+
+    def render(self, index: int, labels: bool = False) -> Tuple[np.ndarray, Optional[np.ndarray], Scene]:
+        """Un-normalised images of frame ``index``.
+
+        Returns:
+            images (V, H, W, 3) uint8 RGB at ``input_size``; label maps (V, H, W) uint8 or
+            None (0 background, p + 1 for person p); the scene.
+        """
+        scene = self.scene(index)
+        images, label_maps = self.renderer.render(scene, labels=labels)
+        return images, label_maps, scene
+
+    def ground_truth(self, scene: Scene) -> Dict[str, torch.Tensor]:
+        """3D and 2D ground truth of a scene, padded to ``max_people`` persons.
+
+        Returns:
+            poses_3d (P, J, 3) mm; joints_vis (P, J); person_valid (P,); poses_2d (V, P, J, 2)
+            network pixels; joints_2d_vis (V, P, J): in front of the camera, inside the
+            original image and annotated.
+        """
+        max_p, num_v = self.scene_config.max_people, len(self.cameras)
+        n = scene.num_persons
+        poses = np.zeros((max_p, NUM_JOINTS, 3))
+        vis = np.zeros((max_p, NUM_JOINTS), bool)
+        poses[:n], vis[:n] = scene.joints(), scene.joints_vis()
+        t = self._tensors
+        uv, depth = project_points(torch.from_numpy(poses.reshape(1, -1, 3)), t["K"], t["R"], t["t"], t["dist"])
+        size = t["image_size"][:, None, :]  # (V, 1, 2)
+        inside = (depth > 0) & (uv >= 0).all(-1) & (uv < size).all(-1)  # (V, P*J)
+        uv_net = affine_points(uv, torch.from_numpy(self.affines))  # (V, P*J, 2)
+        vis_t = torch.from_numpy(vis)
+        return {
+            "poses_3d": torch.from_numpy(poses).float(),
+            "joints_vis": vis_t,
+            "person_valid": torch.arange(max_p) < n,
+            "poses_2d": uv_net.view(num_v, max_p, NUM_JOINTS, 2).float(),
+            "joints_2d_vis": inside.view(num_v, max_p, NUM_JOINTS) & vis_t[None],
+        }
+
+    def __getitem__(self, index: int) -> dict:
+        images, _, scene = self.render(index)
+        cams = self._tensors32
+        sample = {
+            "images": normalize_images(images),  # (V, 3, H, W)
+            "K": cams["K"].clone(), "R": cams["R"].clone(), "t": cams["t"].clone(),
+            "dist": cams["dist"].clone(), "image_size": cams["image_size"].clone(),
+            "affine": torch.from_numpy(self.affines).float(),
+        }
+        sample.update(self.ground_truth(scene))
+        sample["meta"] = {
+            "dataset": self.name, "sequence": self.sequence, "frame": int(index), "rig": self.rig.name,
+            "camera_names": self.camera_names, "arrangement": self.arrangement,
+            "num_persons": scene.num_persons,
+        }
+        return sample

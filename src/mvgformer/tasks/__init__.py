@@ -1,0 +1,1 @@
+"""Hydra entry points (console scripts): train, eval, suite, compare, synth."""
