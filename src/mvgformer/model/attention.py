@@ -1,7 +1,7 @@
 """Projective attention: deformable multi-level sampling around each joint's projection.
 
-Pure PyTorch (``grid_sample``), batched over views, heads and points with one sampling call per
-feature level. Following ``mvgformer-reference.md`` section 1.4 B: the raw feature at the
+Pure PyTorch, batched over views, heads and points with one sampling call per feature level
+(bilinear sampling as a fused weighted gather, :mod:`.sampling`). Following ``mvgformer-reference.md`` section 1.4 B: the raw feature at the
 reference point of each level is added to the query and fed to the offset / weight predictors;
 those are ``Linear(C, heads * points * 2)`` and ``Linear(C, heads * points)`` applied to each
 level's input and then re-read as (heads, levels, points) — the published layout, reproduced so
@@ -16,17 +16,11 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from .sampling import FeatureRows, as_rows, gather_bilinear
 
-def sample_at(features: Tensor, points: Tensor) -> Tensor:
-    """Bilinear samples of a feature map at normalised points (align_corners=False, zeros).
 
-    Args:
-        features: (N, C, H, W).
-        points: (N, L, S, 2) in [0, 1] image coordinates (x, y).
-    Returns:
-        (N, C, L, S).
-    """
-    return F.grid_sample(features, 2 * points - 1, mode="bilinear", padding_mode="zeros", align_corners=False)
+def _size(feat: FeatureRows, like: Tensor) -> Tensor:
+    return torch.tensor([feat.width, feat.height], dtype=like.dtype, device=like.device)
 
 
 class ProjectiveAttention(nn.Module):
@@ -65,14 +59,13 @@ class ProjectiveAttention(nn.Module):
             nn.init.xavier_uniform_(lin.weight)
             nn.init.zeros_(lin.bias)
 
-    def forward(self, query: Tensor, ref: Sequence[Tensor], features: Sequence[Tensor], inside: Tensor) -> Tensor:
+    def forward(self, query: Tensor, ref: Sequence[Tensor], features: Sequence[FeatureRows], inside: Tensor) -> Tensor:
         """Attend every (view, query point) to its view's features.
 
         Args:
             query: (B, L, C) appearance + positional query.
             ref: per level, (B, V, L, 2) normalised reference points in [0, 1].
-            features: per level, (B * V, C, H_l, W_l), view-major within each batch element
-                (index ``b * V + v``).
+            features: per level, the views' maps as channels-last rows (see :func:`as_rows`).
             inside: (B, V, L) bool; the output is zero where the point projects outside view v.
         Returns:
             (B, V, L, C) per-view sampled features ``s_t``.
@@ -82,31 +75,95 @@ class ProjectiveAttention(nn.Module):
         H, P, NL = self.n_heads, self.n_points, self.n_levels
         if len(features) != NL or len(ref) != NL:
             raise ValueError(f"expected {NL} feature levels, got {len(features)} features / {len(ref)} refs")
-        q = query.unsqueeze(1).expand(B, V, L, C).reshape(B * V, L, C)  # (BV, L, C)
-        # raw features at the reference points, one per level: (BV, L, NL, C)
-        raw = torch.stack(
-            [sample_at(f, r.reshape(B * V, L, 1, 2)).squeeze(-1).transpose(1, 2) for f, r in zip(features, ref)],
-            dim=2,
-        )
-        x = raw + q.unsqueeze(2)  # (BV, L, NL, C)
-        offsets = self.sampling_offsets(x).view(B * V, L, H, NL, P, 2)  # published re-read of the layout
-        weights = self.attention_weights(x).view(B * V, L, H, NL * P).softmax(-1).view(B * V, L, H, NL, P)
+        # Offsets and weights are Linear(raw_l + q) of each level's raw sample raw_l. By
+        # linearity this is W raw_l + (W q + b): the query part is computed once per (B, L).
+        W = torch.cat([self.sampling_offsets.weight, self.attention_weights.weight])  # (H*P*3, C)
+        bias = torch.cat([self.sampling_offsets.bias, self.attention_weights.bias])
+        q_part = F.linear(query, W, bias)  # (B, L, H*P*3)
+        # Points outside a view give s_t = 0: compute only the inside ones, per view, padded to
+        # the largest count (exact; about half of the published grid's points at layer 1).
+        count = inside.sum(-1)  # (B, V)
+        Lc = int(count.max()) if inside.numel() else 0
+        if Lc == 0:
+            return query.new_zeros(B, V, L, C)
+        compact = Lc < L
+        if compact:
+            keep = torch.argsort((~inside).to(torch.int8), dim=-1, stable=True)[..., :Lc]  # (B, V, Lc)
+            q_part = q_part.unsqueeze(1).expand(B, V, L, -1).gather(2, keep.unsqueeze(-1).expand(-1, -1, -1, q_part.shape[-1]))
+            ref = [r.gather(2, keep.unsqueeze(-1).expand(-1, -1, -1, 2)) for r in ref]
+        else:
+            q_part = q_part.unsqueeze(1)  # (B, 1, L, H*P*3)
+        out = self._attend(q_part, ref, features, B, V, Lc, C)  # (B, V, Lc, C)
+        if compact:
+            valid = torch.arange(Lc, device=out.device) < count.unsqueeze(-1)  # (B, V, Lc)
+            out = out * valid.unsqueeze(-1).to(out.dtype)
+            return out.new_zeros(B, V, L, C).scatter_(2, keep.unsqueeze(-1).expand(-1, -1, -1, C), out)
+        return out * inside.unsqueeze(-1).to(out.dtype)
+
+    def _attend(self, q_part: Tensor, ref: Sequence[Tensor], features: Sequence[FeatureRows], B: int, V: int, L: int,
+                C: int) -> Tensor:
+        """Deformable attention of L points per view. q_part: (B, V or 1, L, H*P*3) the query's
+        share of offsets and weights; ref: per level (B, V, L, 2) -> (B, V, L, C)."""
+        H, P, NL = self.n_heads, self.n_points, self.n_levels
+        BV = B * V
+        W = torch.cat([self.sampling_offsets.weight, self.attention_weights.weight])  # (H*P*3, C)
+        view_map = torch.arange(BV, device=q_part.device)[:, None].expand(BV, L)  # (BV, L)
+        n_off = H * P * 2
+        offs, atts = [], []
+        for feat, r in zip(features, ref):
+            px = r.reshape(BV, L, 1, 2) * _size(feat, r) - 0.5  # pixel coordinates of the level
+            raw = gather_bilinear(feat.rows, feat, view_map, px)[..., :C]  # (BV, L, C)
+            proj = F.linear(raw, W).view(B, V, L, -1) + q_part  # (B, V, L, H*P*3)
+            offs.append(proj[..., :n_off])
+            atts.append(proj[..., n_off:])
+        # the published layout: the NL level inputs' outputs, concatenated, re-read as
+        # (heads, levels, points): (BV, L, NL*H*P*2) -> (BV, L, H, NL, P, 2)
+        offsets = torch.cat(offs, -1).view(BV, L, H, NL, P, 2)
+        weights = torch.cat(atts, -1).view(BV, L, H, NL * P).softmax(-1).view(BV, L, H, NL, P)
         out = None
         for lvl, (feat, r) in enumerate(zip(features, ref)):
-            Hl, Wl = feat.shape[-2:]
-            value = self.rayconv(feat.flatten(2).transpose(1, 2))  # (BV, Hl*Wl, C)
-            value = value.view(B * V, Hl, Wl, H, C // H).permute(0, 3, 4, 1, 2).reshape(B * V * H, C // H, Hl, Wl)
-            scale = torch.tensor([Wl, Hl], dtype=offsets.dtype, device=offsets.device)
-            loc = r.reshape(B * V, L, 1, 1, 2) + offsets[:, :, :, lvl] / scale  # (BV, L, H, P, 2)
-            loc = loc.permute(0, 2, 1, 3, 4).reshape(B * V * H, L, P, 2)
-            sampled = sample_at(value, loc)  # (BV*H, C/H, L, P)
-            w = weights[:, :, :, lvl].permute(0, 2, 1, 3).reshape(B * V * H, 1, L, P)
-            if sampled.requires_grad or w.requires_grad:
-                part = (sampled * w).sum(-1)  # (BV*H, C/H, L)
+            # offsets are in the level's pixels: location = r * size - 0.5 + offset
+            loc = (r.reshape(BV, L, 1, 1, 2) * _size(feat, r) - 0.5) + offsets[:, :, :, lvl]  # (BV, L, H, P, 2)
+            w = weights[:, :, :, lvl]  # (BV, L, H, P)
+            if self._sample_first(L, feat.height * feat.width):
+                part = self._sample_then_project(feat, loc, w)
             else:
-                part = sampled.mul_(w).sum(-1)  # in place: no autograd, peak memory halved
-            del sampled
+                part = self._project_then_sample(feat, loc, w)
             out = part if out is None else out + part
-        out = out.view(B * V, H * (C // H), L).transpose(1, 2)  # (BV, L, C)
-        out = self.output_proj(out).view(B, V, L, C)
-        return out * inside.unsqueeze(-1).to(out.dtype)
+        return self.output_proj(out.reshape(BV, L, C)).view(B, V, L, C)
+
+    def _sample_first(self, L: int, pixels: int) -> bool:
+        """Cheaper to sample raw features and project the sums than to project the whole map?
+
+        Value first: ``pixels * C^2`` MACs plus ``4 H L P (C / H)`` gathered floats; sample
+        first: ``4 H L P C`` gathered floats plus ``L C^2`` MACs, a gathered float costing about
+        8 MACs (measured on CPU). Both give the same result up to rounding; after between-layer
+        filtering (few queries left) sampling first is far cheaper.
+        """
+        C, H, P = self.d_model, self.n_heads, self.n_points
+        value_first = pixels * C * C + 32 * L * P * C
+        sample_first = 32 * H * L * P * C + L * C * C
+        return sample_first < value_first
+
+    def _project_then_sample(self, feat: FeatureRows, loc: Tensor, w: Tensor) -> Tensor:
+        """Project the map, then sample each head's channels. loc (BV, L, H, P, 2) level pixels,
+        w (BV, L, H, P) -> (BV, L, H, C/H)."""
+        BV, L, H, P, _ = loc.shape
+        C = feat.channels
+        # value rows; the border stays zero in value space (zero padding of the projected map)
+        value = torch.addmm(feat.rows[:, :C] @ self.rayconv.weight.T, feat.rows[:, C:], self.rayconv.bias[None])
+        value = value.view(-1, C // H)  # (BV * padded_pixels * H, C/H): one row per (pixel, head)
+        maps = torch.arange(BV, device=loc.device)[:, None, None].expand(BV, L, H)
+        heads = torch.arange(H, device=loc.device).expand(BV, L, H)
+        return gather_bilinear(value, feat, maps, loc, w, row_stride=H, row_shift=heads)
+
+    def _sample_then_project(self, feat: FeatureRows, loc: Tensor, w: Tensor) -> Tensor:
+        """The same by linearity: attention-weighted sums of raw samples, projected per head; the
+        bias is scaled by the in-map bilinear mass (zero padding). -> (BV, L, H, C/H)."""
+        BV, L, H, P, _ = loc.shape
+        C = feat.channels
+        maps = torch.arange(BV, device=loc.device)[:, None, None].expand(BV, L, H)
+        agg = gather_bilinear(feat.rows, feat, maps, loc, w)  # (BV, L, H, C + 1); the last column is the mass
+        Wh = self.rayconv.weight.view(H, C // H, C)  # head h's rows of the value projection
+        part = torch.einsum("hdc,blhc->blhd", Wh, agg[..., :C])  # (BV, L, H, C/H)
+        return part + self.rayconv.bias.view(H, C // H) * agg[..., C:]

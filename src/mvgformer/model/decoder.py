@@ -55,9 +55,29 @@ class LayerOutput:
     tgt: Tensor  # (B, L, C) updated appearance features
     prob: Tensor  # (B, Q_active, 2) class probabilities (index 1 = person)
     ref: Tensor  # (B, L, 3) next 3D reference points, mm
-    uv: Optional[Tensor]  # (B, V, R*J, 2) refined 2D, network pixels, for the refined queries
-    conf: Optional[Tensor]  # (B, V, R*J) per-view confidences of the refined queries
-    refined_3d: Optional[Tensor]  # (B, R*J, 3) new 3D of the refined queries
+    uv: Tensor  # (B, V, R*J, 2) refined 2D, network pixels, for the refined queries
+    conf: Tensor  # (B, V, R*J) per-view confidences of the refined queries
+    refined_3d: Tensor  # (B, R*J, 3) new 3D of the refined queries
+    refined: Optional[Tensor] = None  # (B, R) which of the Q_active queries were refined (None: all)
+    refined_count: Optional[Tensor] = None  # (B,) real entries of ``refined`` (the rest repeat entry 0)
+
+
+def select_above(scores: Tensor, threshold: float) -> Tuple[Tensor, Tensor]:
+    """Indices of the entries scoring above ``threshold`` (at least the best one per row).
+
+    Args:
+        scores: (B, N).
+    Returns:
+        idx (B, R) ascending indices, padded with each row's first index; count (B,).
+    """
+    keep = scores > threshold
+    keep[torch.arange(scores.shape[0], device=scores.device), scores.argmax(1)] = True
+    order = torch.argsort(keep.to(torch.int8), dim=1, descending=True, stable=True)  # kept first, by index
+    count = keep.sum(1)
+    R = int(count.max())
+    idx = order[:, :R]
+    pad = torch.arange(R, device=idx.device)[None] >= count[:, None]
+    return torch.where(pad, idx[:, :1], idx), count
 
 
 class DecoderLayer(nn.Module):
@@ -143,23 +163,26 @@ class DecoderLayer(nn.Module):
         net_size: Tuple[int, int],
         num_joints: int,
         refine_idx: Optional[Tensor] = None,
+        refine_above: Optional[float] = None,
     ) -> LayerOutput:
         """Run the layer on L = Q_active * J query points.
 
         Args:
             tgt, query_pos: (B, L, C). ref: (B, L, 3) current 3D joints (mm).
-            features: per level (B * V, C, H_l, W_l).
+            features: per level, the views' maps as :class:`FeatureRows`.
             cams: camera tensors with V views. net_size: (W_n, H_n).
             num_joints: J.
             refine_idx: (B, R) indices (into the Q_active queries) of the queries whose 2D
-                joints are refined and triangulated; None refines all.
+                joints are refined and triangulated; None refines all, or, with
+                ``refine_above``, the queries whose score in this layer exceeds it (the
+                published evaluation: only selected queries are triangulated).
         """
         B, L, C = tgt.shape
         Qa = L // num_joints
         r, inside = project_to_views(ref.detach(), cams, net_size)  # (B, V, L, 2), (B, V, L)
         refs: List[Tensor] = []
         for feat in features:
-            Hl, Wl = feat.shape[-2:]
+            Hl, Wl = feat.height, feat.width
             if self.level_correction:
                 corr = torch.tensor([Wl / max(Wl - 1, 1), Hl / max(Hl - 1, 1)], dtype=r.dtype, device=r.device)
                 refs.append(r * corr)
@@ -172,6 +195,9 @@ class DecoderLayer(nn.Module):
         prob = self.class_embed(f).sigmoid().view(B, Qa, num_joints, 2).mean(2)  # (B, Qa, 2)
 
         # the queries to refine: (B, R*J) point indices
+        count = None
+        if refine_idx is None and refine_above is not None:
+            refine_idx, count = select_above(prob[..., 1], refine_above)
         if refine_idx is None:
             point_idx = None
             s_r, r_r, inside_r, f_r, ref_r = s, r, inside, f, ref
@@ -201,4 +227,5 @@ class DecoderLayer(nn.Module):
             new_ref = X
         else:
             new_ref = ref.detach().scatter(1, point_idx.unsqueeze(-1).expand(-1, -1, 3), X)
-        return LayerOutput(tgt=f, prob=prob, ref=new_ref, uv=uv, conf=conf, refined_3d=X)
+        return LayerOutput(tgt=f, prob=prob, ref=new_ref, uv=uv, conf=conf, refined_3d=X, refined=refine_idx,
+                           refined_count=count)

@@ -2,9 +2,9 @@
 
 Data flow (``mvgformer-reference.md`` section 1.1): V views -> backbone features; Q queries of
 J joints (appearance embedding + 3D anchors); N decoder layers, each an appearance module and a
-geometry module. At evaluation, queries whose score falls below ``score_threshold`` are dropped
-between layers and later layers compute only the queries left (the published code pushes all Q
-queries through every layer). In training, every query is classified at every layer and the
+geometry module. At evaluation, each layer refines and triangulates only the queries whose score
+exceeds ``score_threshold`` (as published), and the others are dropped: later layers compute
+only the queries left (the published code pushes all Q queries through every layer). In training, every query is classified at every layer and the
 positive (assigned) queries are refined and triangulated.
 """
 from __future__ import annotations
@@ -15,6 +15,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import torch
 from torch import Tensor, nn
 
+from .attention import as_rows
 from .backbone import PoseResNet
 from .decoder import DecoderLayer
 from .losses import inverse_sigmoid
@@ -144,7 +145,7 @@ class MVGFormer(nn.Module):
         Q, J, C = self.Q, self.J, self.C
         dev = images.device
         cams = {k: batch[k] for k in CAMERA_KEYS}
-        feats = self.features(images)
+        feats = [as_rows(f) for f in self.features(images)]  # channels-last, shared by all layers
         anchors = self.initial_anchors(batch)
         pos, tgt = self.query_embed()  # (Q * J, C) each
         pos = pos.unsqueeze(0).expand(B, -1, -1)
@@ -178,17 +179,23 @@ class MVGFormer(nn.Module):
             tgt_a, pts = _gather_points(tgt_full, sel, J)
             pos_a, _ = _gather_points(pos, sel, J)
             ref_a, _ = _gather_points(ref_full, sel, J)
-            res = layer(tgt_a, pos_a, ref_a, feats, cams, (W, H), J, refine_idx)
+            res = layer(tgt_a, pos_a, ref_a, feats, cams, (W, H), J, refine_idx,
+                        refine_above=self.score_threshold if filtering else None)
             tgt_full = tgt_full.scatter(1, pts.unsqueeze(-1).expand(-1, -1, C), res.tgt)
             ref_full = ref_full.scatter(1, pts.unsqueeze(-1).expand(-1, -1, 3), res.ref)
             prob_full = torch.zeros(B, Q, 2, device=dev, dtype=res.prob.dtype)
             prob_full = prob_full.scatter(1, sel.unsqueeze(-1).expand(-1, -1, 2), res.prob)
             scores = scores.scatter(1, sel, res.prob[..., 1].to(scores.dtype))
             layer_out: Dict[str, Tensor] = {}
-            if refine_idx is None:
-                vpts = pts.unsqueeze(1).expand(-1, V, -1)
+            if pairs is None:
+                refined = sel if res.refined is None else sel.gather(1, res.refined)  # (B, R) query ids
+                rpts = (refined.unsqueeze(-1) * J + torch.arange(J, device=dev)).flatten(1)  # (B, R * J)
+                vpts = rpts.unsqueeze(1).expand(-1, V, -1)
                 poses_2d = poses_2d.scatter(2, vpts.unsqueeze(-1).expand(-1, -1, -1, 2), res.uv.to(poses_2d.dtype))
                 view_conf = view_conf.scatter(2, vpts, res.conf.to(view_conf.dtype))
+                if filtering:  # the queries left: those refined in this layer
+                    active = torch.zeros_like(active).scatter_(1, refined, True)
+                    sel = refined
             else:
                 R = refine_idx.shape[1]
                 layer_out["pair_poses_3d"] = res.refined_3d.view(B, R, J, 3)
@@ -202,25 +209,5 @@ class MVGFormer(nn.Module):
                 active=active.clone(),
             )
             layers_out.append(layer_out)
-            if filtering and l < self.N - 1:
-                sel, active = self._filter(scores, active)
         out["layers"] = layers_out
         return out
-
-    def _filter(self, scores: Tensor, active: Tensor) -> Tuple[Tensor, Tensor]:
-        """Keep active queries scoring above the threshold (at least the best one per sample).
-
-        Returns:
-            sel (B, Qa) query ids, padded with each sample's first kept id; active (B, Q).
-        """
-        masked = torch.where(active, scores, torch.full_like(scores, -1.0))
-        keep = active & (scores > self.score_threshold)
-        best = masked.argmax(1)
-        keep[torch.arange(keep.shape[0], device=keep.device), best] = True
-        order = torch.argsort(keep.to(torch.int8), dim=1, descending=True, stable=True)  # kept first, by id
-        count = keep.sum(1)  # (B,)
-        Qa = int(count.max())
-        sel = order[:, :Qa]
-        pad = torch.arange(Qa, device=sel.device)[None] >= count[:, None]
-        sel = torch.where(pad, sel[:, :1], sel)
-        return sel, keep
