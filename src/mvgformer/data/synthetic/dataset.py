@@ -4,7 +4,9 @@
 ``default_rng([seed, i])`` (:mod:`.scene`), the images are drawn straight at the network input
 size with the cameras ``K' = A K`` (:mod:`..transforms`), so they look as if rendered at full
 resolution and then warped, exactly like real images. The sample follows the data contract of
-``design.md`` (all geometry in original-image pixels, 2D ground truth in network pixels).
+``design.md`` (all geometry in original-image pixels, 2D ground truth in network pixels), plus
+``space_center`` / ``space_size`` (3,) (the rig's capture space, mm) and ``frame_index`` () (the
+index ``i``, a dataset-unique frame id).
 """
 from __future__ import annotations
 
@@ -154,6 +156,9 @@ class SyntheticMultiViewDataset(Dataset):
             "affine": torch.from_numpy(self.affines).float(),
         }
         sample.update(self.ground_truth(scene))
+        sample["space_center"] = torch.tensor(self.rig.space.center, dtype=torch.float32)  # (3,) mm
+        sample["space_size"] = torch.tensor(self.rig.space.size, dtype=torch.float32)  # (3,) mm
+        sample["frame_index"] = torch.tensor(int(index), dtype=torch.int64)  # dataset-unique frame id
         sample["meta"] = {
             "dataset": self.name, "sequence": self.sequence, "frame": int(index), "rig": self.rig.name,
             "camera_names": self.camera_names, "arrangement": self.arrangement,

@@ -1,0 +1,45 @@
+# CMU Panoptic in its official layout (mvgformer.data.PanopticDataset), the published protocol:
+# train on 9 sequences keeping every 3rd annotation file, validate on 4 keeping every 12th
+# (2580 frames), cameras CMU0. Joint visibility: score > 0.1; persons without a visible root
+# and frames without persons are dropped (after sampling).
+#
+#   data=panoptic data.shared.root=/path/to/panoptic
+#   data.eval_sets.CMU0.cameras=CMU1          # evaluate another arrangement (conf/cameras)
+#   data.skip_missing=true                    # leave out frames with missing images (counted)
+#
+# Shape of the file (see conf/data/synthetic.yaml): train, eval_sets (name -> dataset, metric
+# prefix val/<name>/...), shared (arguments for every dataset), cameras by arrangement name.
+_target_: mvgformer.data.MultiViewDataModule
+_recursive_: false
+
+shared:
+  root: ${oc.select:paths.data_dir,data}/panoptic   # folder holding the sequence folders
+  input_size: [960, 512]
+
+train:
+  _target_: mvgformer.data.PanopticDataset
+  sequences:
+    - 160422_ultimatum1
+    - 160224_haggling1
+    - 160226_haggling1
+    - 161202_haggling1
+    - 160906_ian1
+    - 160906_ian2
+    - 160906_ian3
+    - 160906_band1
+    - 160906_band2          # 160906_band3 is commented out in the published code
+  interval: 3
+  cameras: CMU0
+
+eval_sets:
+  CMU0:
+    _target_: mvgformer.data.PanopticDataset
+    sequences: [160906_pizza1, 160422_haggling1, 160906_ian5, 160906_band4]
+    interval: 12
+    cameras: CMU0
+
+batch_size: 1
+eval_batch_size: 1
+num_workers: null           # null: 0 on a CPU-only machine, min(8, CPUs) with CUDA
+skip_missing: false
+max_people: null
