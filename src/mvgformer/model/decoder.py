@@ -96,6 +96,7 @@ class DecoderLayer(nn.Module):
         level_correction: the MvP per-level scaling ``r * (W/(W-1), H/(H-1))`` of the reference
             points used for attention (published).
         regression_scale: mm per unit of the regression head's output.
+        offset_scale: network pixels per unit of g_theta's offset output (published: 1).
     """
 
     def __init__(
@@ -113,6 +114,7 @@ class DecoderLayer(nn.Module):
         level_correction: bool = True,
         undistort_iterations: int = 5,
         regression_scale: float = 100.0,
+        offset_scale: float = 1.0,
     ):
         super().__init__()
         if fusion not in FUSIONS:
@@ -124,6 +126,7 @@ class DecoderLayer(nn.Module):
         self.level_correction = level_correction
         self.undistort_iterations = undistort_iterations
         self.regression_scale = regression_scale
+        self.offset_scale = offset_scale
         self.proj_attn = ProjectiveAttention(d_model, n_heads, n_levels, n_points)
         if fusion != "mean":
             self.feature_update_mlp = nn.Linear(d_model, d_model)
@@ -213,7 +216,7 @@ class DecoderLayer(nn.Module):
             ref_r = ref.gather(1, point_idx.unsqueeze(-1).expand(-1, -1, 3))
         out = self.pose_embed(s_r)  # (B, V, R*J, 3)
         net = torch.tensor(net_size, dtype=out.dtype, device=out.device)
-        uv = (r_r + out[..., :2] / net) * net  # refined 2D in network pixels
+        uv = r_r * net + self.offset_scale * out[..., :2]  # refined 2D in network pixels
         logits = out[..., 2]
         if self.mask_outside_views:
             logits = logits.masked_fill(~inside_r, -1e4)

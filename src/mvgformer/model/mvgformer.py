@@ -39,7 +39,8 @@ class MVGFormer(nn.Module):
         num_queries, num_layers, num_joints: Q, N, J.
         d_model, n_heads, n_points, ffn_dim, dropout: decoder sizes (published 256, 8, 8, 1024, 0.1).
         feature_levels: which backbone levels the decoder samples (published (0, 1, 2)).
-        fusion, use_ffn, geometry, mask_outside_views, level_correction: see :class:`DecoderLayer`.
+        fusion, use_ffn, geometry, mask_outside_views, level_correction, offset_scale: see
+            :class:`DecoderLayer`.
         share_layers: one set of layer weights used by every layer.
         embedding: ``person`` | ``joint`` | ``human`` (see :class:`QueryEmbedding`).
         query_init: ``grid`` | ``refine`` | ``gt_noise``; ``gt_noise_sigma`` in mm.
@@ -74,6 +75,7 @@ class MVGFormer(nn.Module):
         score_threshold: float = 0.1,
         filter_queries: bool = True,
         undistort_iterations: int = 5,
+        offset_scale: float = 1.0,
     ):
         super().__init__()
         if query_init not in QUERY_INITS:
@@ -88,7 +90,7 @@ class MVGFormer(nn.Module):
         self.query_embed = QueryEmbedding(embedding, num_queries, num_joints, d_model)
         layer = DecoderLayer(
             d_model, n_heads, len(self.feature_levels), n_points, ffn_dim, dropout, fusion, use_ffn,
-            geometry, mask_outside_views, level_correction, undistort_iterations,
+            geometry, mask_outside_views, level_correction, undistort_iterations, offset_scale=offset_scale,
         )
         self.share_layers = share_layers
         self.layers = nn.ModuleList([layer] if share_layers else [copy.deepcopy(layer) for _ in range(num_layers)])

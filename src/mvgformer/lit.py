@@ -1,0 +1,222 @@
+"""LightningModules: MVGFormer training / evaluation, and the backbone's 2D pre-training task.
+
+The network is described by a plain dict (``net``, Hydra ``_target_`` style) that is stored in
+the checkpoint's hyper-parameters, so a checkpoint rebuilds its model with nothing else and
+loads with ``torch.load(weights_only=True)``.
+"""
+from __future__ import annotations
+
+from typing import Any, Dict, List, Mapping, Optional, Sequence
+
+import lightning as L
+import torch
+import torch.nn.functional as F
+from hydra.utils import instantiate
+from torch import Tensor
+
+from .geometry import PANOPTIC15, SHELF14, convert_joints
+from .metrics import PCP, PoseAP
+from .model import assign, gaussian_heatmaps, layer_losses, postprocess, total_loss
+from .model.backbone import PoseResNet
+
+
+def _plain(obj: Any) -> Any:
+    """OmegaConf containers -> plain Python (for checkpoints)."""
+    try:
+        from omegaconf import DictConfig, ListConfig, OmegaConf
+
+        if isinstance(obj, (DictConfig, ListConfig)):
+            return OmegaConf.to_container(obj, resolve=True)
+    except ImportError:  # pragma: no cover
+        pass
+    return obj
+
+
+def _num_persons(batch: Mapping[str, Tensor]) -> float:
+    """Ground-truth persons in the global batch per process (the published normaliser), >= 1."""
+    n = batch["person_valid"].sum().float()
+    if torch.distributed.is_available() and torch.distributed.is_initialized():
+        torch.distributed.all_reduce(n)
+        n = n / torch.distributed.get_world_size()
+    return float(n.clamp(min=1.0))
+
+
+class MVGFormerModule(L.LightningModule):
+    """Train and evaluate MVGFormer.
+
+    Args:
+        net: the network config (a dict with ``_target_``), e.g. from ``conf/model/``.
+        eval_sets: names of the evaluation sets, in dataloader order; a set whose name is in
+            ``pcp_sets`` also gets PCP (14-joint Shelf/Campus protocol).
+        loss: ``weights`` {loss_3d, loss_2d, loss_ce} and ``layer_weighting``.
+        assignment: ``method`` (knn | hungarian) and ``k``.
+        optim: ``optimizer`` (adam | adamw), ``lr``, ``weight_decay``, ``offset_lr_mult``,
+            ``milestones``, ``gamma`` or ``cosine_t_max``.
+        postprocess: ``score_threshold``, ``nms``, ``dist_thr``, ``num_nearby_joints``,
+            ``max_detections``.
+        pcp_sets: evaluation sets scored with PCP too; ``pcp_actors`` actors per set.
+    """
+
+    def __init__(
+        self,
+        net: Dict[str, Any],
+        eval_sets: Sequence[str] = ("val",),
+        loss: Optional[Dict[str, Any]] = None,
+        assignment: Optional[Dict[str, Any]] = None,
+        optim: Optional[Dict[str, Any]] = None,
+        postprocess: Optional[Dict[str, Any]] = None,
+        pcp_sets: Sequence[str] = (),
+        pcp_actors: int = 4,
+    ):
+        super().__init__()
+        net, loss, assignment, optim, postprocess = map(_plain, (net, loss, assignment, optim, postprocess))
+        self.save_hyperparameters(
+            {
+                "net": net,
+                "eval_sets": list(_plain(eval_sets)),
+                "loss": loss or {},
+                "assignment": assignment or {},
+                "optim": optim or {},
+                "postprocess": postprocess or {},
+                "pcp_sets": list(_plain(pcp_sets)),
+                "pcp_actors": pcp_actors,
+            }
+        )
+        self.net = instantiate(net, _convert_="all")
+        self.loss_cfg = {"weights": {"loss_3d": 5.0, "loss_2d": 5.0, "loss_ce": 2.0}, "layer_weighting": "none"}
+        self.loss_cfg.update(loss or {})
+        self.assign_cfg = {"method": "knn", "k": 5, **(assignment or {})}
+        self.optim_cfg = {"optimizer": "adam", "lr": 4e-4, "weight_decay": 0.0, "offset_lr_mult": 0.1,
+                          "milestones": [40], "gamma": 0.1, **(optim or {})}
+        self.post_cfg = {"score_threshold": 0.1, "nms": True, "dist_thr": 0.3, "num_nearby_joints": 7,
+                         "max_detections": 100, **(postprocess or {})}
+        self.eval_sets = list(eval_sets)
+        # metrics per evaluation set, by position (set names may clash with Module attributes)
+        self.ap = torch.nn.ModuleList(PoseAP() for _ in self.eval_sets)
+        self.pcp_sets = [s for s in pcp_sets if s in self.eval_sets]
+        self.pcp = torch.nn.ModuleList(PCP(num_actors=pcp_actors) for _ in self.pcp_sets)
+
+    # ------------------------------------------------------------------ training
+    def training_step(self, batch: Dict[str, Tensor], batch_idx: int) -> Tensor:
+        anchors = self.net.initial_anchors(batch)
+        pairs = assign(anchors, batch["poses_3d"], batch["person_valid"], self.assign_cfg["method"], self.assign_cfg["k"])
+        out = self.net(batch, pairs)
+        num = _num_persons(batch)
+        B, Q = anchors.shape[:2]
+        positives = torch.zeros(B, Q, device=anchors.device)
+        for b, (q, _) in enumerate(pairs):  # per sample
+            positives[b, q] = 1.0
+        per_layer = [
+            layer_losses(l, batch, out["pair_batch"], out["pair_person"], out["pair_mask"], positives, num)
+            for l in out["layers"]
+        ]
+        losses = total_loss(per_layer, self.loss_cfg["weights"], self.loss_cfg["layer_weighting"])
+        bs = batch["images"].shape[0]
+        self.log("train/loss", losses["loss"], prog_bar=True, batch_size=bs)
+        self.log_dict({f"train/{k}": v for k, v in losses.items() if k != "loss"}, batch_size=bs)
+        return losses["loss"]
+
+    # ------------------------------------------------------------------ evaluation
+    def predict_poses(self, batch: Dict[str, Tensor]) -> Dict[str, Tensor]:
+        """Final-layer predictions after threshold and NMS: pred_poses (B, K, J, 3), pred_scores,
+        pred_valid (B, K), and the raw network output under ``raw``."""
+        out = self.net(batch)
+        last = out["layers"][-1]
+        p, s, v = postprocess(
+            last["poses_3d"], last["scores"], last["active"], self.post_cfg["score_threshold"], self.post_cfg["nms"],
+            self.post_cfg["dist_thr"], self.post_cfg["num_nearby_joints"], self.post_cfg["max_detections"],
+        )
+        return {"pred_poses": p, "pred_scores": s, "pred_valid": v, "raw": out}
+
+    def _eval_step(self, batch: Dict[str, Tensor], dataloader_idx: int) -> None:
+        name = self.eval_sets[dataloader_idx]
+        pred = self.predict_poses(batch)
+        poses, gt = pred["pred_poses"], batch["poses_3d"]
+        if gt.shape[-2] != poses.shape[-2]:  # 14-joint ground truth: the published 15 -> 14 mapping
+            poses, _ = convert_joints(poses, PANOPTIC15, SHELF14, "panoptic15_to_shelf14_published")
+        frame_ids = batch.get("frame_index")
+        self.ap[dataloader_idx].update(poses, pred["pred_scores"], pred["pred_valid"], gt, batch["joints_vis"],
+                                       batch["person_valid"], frame_ids=frame_ids)
+        if name in self.pcp_sets:
+            gt14 = gt
+            if gt.shape[-2] != 14:
+                gt14, _ = convert_joints(gt, PANOPTIC15, SHELF14, "panoptic15_to_shelf14_published")
+            self.pcp[self.pcp_sets.index(name)].update(poses, pred["pred_valid"], gt14, batch["person_valid"])
+
+    def _eval_epoch_end(self, stage: str) -> None:
+        for i, name in enumerate(self.eval_sets):
+            metrics = {f"{stage}/{name}/{k}": v for k, v in self.ap[i].compute().items()}
+            if name in self.pcp_sets:
+                pcp = self.pcp[self.pcp_sets.index(name)]
+                metrics.update({f"{stage}/{name}/{k if k == 'pcp' else 'pcp_' + k}": v for k, v in pcp.compute().items()})
+                pcp.reset()
+            self.ap[i].reset()
+            self.log_dict({k: v.float() for k, v in metrics.items()}, sync_dist=False)
+
+    def validation_step(self, batch: Dict[str, Tensor], batch_idx: int, dataloader_idx: int = 0) -> None:
+        self._eval_step(batch, dataloader_idx)
+
+    def test_step(self, batch: Dict[str, Tensor], batch_idx: int, dataloader_idx: int = 0) -> None:
+        self._eval_step(batch, dataloader_idx)
+
+    def on_validation_epoch_end(self) -> None:
+        self._eval_epoch_end("val")
+
+    def on_test_epoch_end(self) -> None:
+        self._eval_epoch_end("test")
+
+    # ------------------------------------------------------------------ optimisation
+    def configure_optimizers(self):
+        cfg = self.optim_cfg
+        offsets, others = [], []
+        for n, p in self.named_parameters():
+            if p.requires_grad:
+                (offsets if "sampling_offsets" in n or "reference_points" in n else others).append(p)
+        groups = [{"params": others, "lr": cfg["lr"]}, {"params": offsets, "lr": cfg["lr"] * cfg["offset_lr_mult"]}]
+        if cfg["optimizer"] == "adam":
+            opt = torch.optim.Adam(groups, lr=cfg["lr"], weight_decay=cfg["weight_decay"])
+        elif cfg["optimizer"] == "adamw":
+            opt = torch.optim.AdamW(groups, lr=cfg["lr"], weight_decay=cfg["weight_decay"] or 1e-4)
+        else:
+            raise ValueError(f"optim.optimizer must be adam or adamw, got '{cfg['optimizer']}'")
+        if cfg.get("cosine_t_max"):
+            sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg["cosine_t_max"], eta_min=1e-5)
+        else:
+            sched = torch.optim.lr_scheduler.MultiStepLR(opt, milestones=list(cfg["milestones"]), gamma=cfg["gamma"])
+        return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "epoch"}}
+
+
+class BackbonePretrainModule(L.LightningModule):
+    """2D pre-training of the backbone with a heatmap loss (the decoder then trains on it frozen).
+
+    Args:
+        backbone: the PoseResNet config (a dict with ``_target_``).
+        lr: Adam learning rate. sigma: heatmap Gaussian std in heatmap pixels.
+    """
+
+    def __init__(self, backbone: Dict[str, Any], lr: float = 1e-3, sigma: float = 2.0):
+        super().__init__()
+        backbone = _plain(backbone)
+        self.save_hyperparameters({"backbone": backbone, "lr": lr, "sigma": sigma})
+        self.backbone: PoseResNet = instantiate({**backbone, "frozen": False}, _convert_="all")
+        self.lr, self.sigma = lr, sigma
+
+    def _loss(self, batch: Dict[str, Tensor]) -> Tensor:
+        images = batch["images"].flatten(0, 1)  # (B * V, 3, H, W)
+        _, hm = self.backbone(images, heatmaps=True)
+        stride = images.shape[-1] / hm.shape[-1]
+        joints = batch["poses_2d"].flatten(0, 1)  # (B * V, P, J, 2)
+        vis = batch["joints_2d_vis"].flatten(0, 1) & batch["person_valid"].repeat_interleave(batch["images"].shape[1], 0)[..., None]
+        target = gaussian_heatmaps(joints, vis, hm.shape[-2:], stride, self.sigma)
+        return F.mse_loss(hm, target) * 1000.0
+
+    def training_step(self, batch: Dict[str, Tensor], batch_idx: int) -> Tensor:
+        loss = self._loss(batch)
+        self.log("pretrain/loss", loss, prog_bar=True, batch_size=batch["images"].shape[0])
+        return loss
+
+    def validation_step(self, batch: Dict[str, Tensor], batch_idx: int, dataloader_idx: int = 0) -> None:
+        self.log("pretrain/val_loss", self._loss(batch), batch_size=batch["images"].shape[0], add_dataloader_idx=False)
+
+    def configure_optimizers(self):
+        return torch.optim.Adam(self.backbone.parameters(), lr=self.lr)
