@@ -137,11 +137,9 @@ class MVGFormerModule(L.LightningModule):
         frame_ids = batch.get("frame_index")
         self.ap[dataloader_idx].update(poses, pred["pred_scores"], pred["pred_valid"], gt, batch["joints_vis"],
                                        batch["person_valid"], frame_ids=frame_ids)
-        if name in self.pcp_sets:
-            gt14 = gt
-            if gt.shape[-2] != 14:
-                gt14, _ = convert_joints(gt, PANOPTIC15, SHELF14, "panoptic15_to_shelf14_published")
-            self.pcp[self.pcp_sets.index(name)].update(poses, pred["pred_valid"], gt14, batch["person_valid"])
+        if name in self.pcp_sets:  # PCP: the 14-joint Shelf/Campus protocol
+            to14 = lambda x: x if x.shape[-2] == 14 else convert_joints(x, PANOPTIC15, SHELF14, "panoptic15_to_shelf14_published")[0]
+            self.pcp[self.pcp_sets.index(name)].update(to14(poses), pred["pred_valid"], to14(gt), batch["person_valid"])
 
     def _eval_epoch_end(self, stage: str) -> None:
         for i, name in enumerate(self.eval_sets):

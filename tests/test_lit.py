@@ -1,0 +1,87 @@
+"""The LightningModules with a real Trainer on synthetic frames."""
+import lightning as L
+import pytest
+import torch
+from torch.utils.data import DataLoader
+
+from mvgformer.data import SyntheticMultiViewDataset
+from mvgformer.data.collate import collate_samples
+from mvgformer.lit import BackbonePretrainModule, MVGFormerModule
+
+CMU0 = ["00_03", "00_06", "00_12", "00_13", "00_23"]
+SPACE = {"center": [0.0, 0.0, 800.0], "size": [3000.0, 3000.0, 2000.0]}
+BACKBONE = {"_target_": "mvgformer.model.PoseResNet", "depth": 18, "width": 16, "deconv_channels": [32, 32, 32]}
+NET = {"_target_": "mvgformer.model.MVGFormer", "backbone": BACKBONE, "num_queries": 36, "num_layers": 2,
+       "d_model": 32, "n_heads": 4, "n_points": 4, "ffn_dim": 64, "dropout": 0.0, "offset_scale": 10.0}
+
+
+def _frames(num_frames, size=(160, 96), rig="panoptic", cameras=CMU0, **kw):
+    return SyntheticMultiViewDataset(rig, cameras, num_frames=num_frames, seed=0, input_size=size,
+                                     scene={"max_people": 2}, space=kw.pop("space", SPACE), **kw)
+
+
+def _trainer(**kw):
+    return L.Trainer(accelerator="cpu", logger=False, enable_checkpointing=False, enable_progress_bar=False,
+                     enable_model_summary=False, **kw)
+
+
+def test_hyperparameters_are_plain_and_rebuild_the_model():
+    m = MVGFormerModule(NET, eval_sets=["CMU0"])
+    hp = dict(m.hparams)
+    assert hp["net"] == NET and hp["eval_sets"] == ["CMU0"]
+    plain = (dict, list, str, int, float, bool, type(None))
+    stack = [hp]
+    while stack:
+        x = stack.pop()
+        assert isinstance(x, plain), type(x)
+        stack.extend(x.values() if isinstance(x, dict) else x if isinstance(x, list) else [])
+    again = MVGFormerModule(**hp)
+    assert again.state_dict().keys() == m.state_dict().keys()
+
+
+def test_sampling_offsets_get_a_tenth_of_the_learning_rate():
+    m = MVGFormerModule(NET, optim={"lr": 1e-3})
+    opt = m.configure_optimizers()["optimizer"]
+    lrs = sorted(g["lr"] for g in opt.param_groups)
+    assert lrs == pytest.approx([1e-4, 1e-3])
+    offsets = {id(p) for n, p in m.named_parameters() if "sampling_offsets" in n}
+    small = [g for g in opt.param_groups if g["lr"] == pytest.approx(1e-4)][0]
+    assert {id(p) for p in small["params"]} == offsets
+
+
+def test_tiny_model_overfits_a_handful_of_frames():
+    """2 frames, up to 2 people each: AP100 = 1.0 after a CPU minute of training."""
+    L.seed_everything(0)
+    ds = _frames(2)
+    m = MVGFormerModule(NET, eval_sets=["train"], optim={"lr": 4e-3, "milestones": [10000]}, assignment={"k": 3})
+    trainer = _trainer(max_steps=200, gradient_clip_val=0.1, limit_val_batches=0)
+    trainer.fit(m, DataLoader(ds, batch_size=2, shuffle=True, collate_fn=collate_samples))
+    evaluator = _trainer()
+    evaluator.validate(m, DataLoader(ds, batch_size=2, collate_fn=collate_samples), verbose=False)
+    metrics = evaluator.callback_metrics
+    assert float(metrics["val/train/ap100"]) == pytest.approx(1.0, abs=1e-4), {k: float(v) for k, v in metrics.items()}  # 1e-5 terms
+    assert float(metrics["val/train/mpjpe"]) < 100.0
+
+
+def test_validation_logs_every_set_and_pcp_for_14_joint_sets():
+    panoptic = _frames(2)
+    shelf = _frames(2, rig="shelf", cameras=None, space=None)
+    m = MVGFormerModule(NET, eval_sets=["CMU0", "shelf"], pcp_sets=["shelf"], pcp_actors=2)
+    trainer = _trainer(max_steps=1)
+    loaders = [DataLoader(d, batch_size=2, collate_fn=collate_samples) for d in (panoptic, shelf)]
+    trainer.validate(m, loaders, verbose=False)
+    keys = set(trainer.callback_metrics)
+    for name in ("CMU0", "shelf"):
+        assert {f"val/{name}/ap25", f"val/{name}/mpjpe", f"val/{name}/recall500"} <= keys
+    assert {"val/shelf/pcp", "val/shelf/pcp_head", "val/shelf/pcp_actor0"} <= keys
+    assert not any(k.startswith("val/CMU0/pcp") for k in keys)
+
+
+def test_backbone_pretraining_reduces_the_heatmap_loss():
+    L.seed_everything(0)
+    ds = _frames(2)
+    m = BackbonePretrainModule(BACKBONE, lr=2e-3)
+    batch = collate_samples([ds[0], ds[1]])
+    before = float(m._loss(batch))
+    _trainer(max_steps=30).fit(m, DataLoader(ds, batch_size=2, collate_fn=collate_samples))
+    assert float(m._loss(batch)) < 0.7 * before
