@@ -138,10 +138,14 @@ class ProjectiveAttention(nn.Module):
         Value first: ``pixels * C^2`` MACs plus ``4 H L P (C / H)`` gathered floats; sample
         first: ``4 H L P C`` gathered floats plus ``L C^2`` MACs, a gathered float costing about
         8 MACs (measured on CPU). Both give the same result up to rounding; after between-layer
-        filtering (few queries left) sampling first is far cheaper.
+        filtering (few queries left) sampling first is far cheaper. With gradients, value first
+        also pays a dense backward over every value row (counted as 3x its forward), while
+        sampling first on a frozen backbone needs only the gradients of the sampling weights.
         """
         C, H, P = self.d_model, self.n_heads, self.n_points
         value_first = pixels * C * C + 32 * L * P * C
+        if torch.is_grad_enabled():
+            value_first *= 3
         sample_first = 32 * H * L * P * C + L * C * C
         return sample_first < value_first
 
