@@ -1,0 +1,28 @@
+# mvgformer-eval: evaluate a checkpoint on a suite of (dataset x arrangement) sets.
+#
+#   mvgformer-eval ckpt=outputs/train/runs/<time>/checkpoints/best.ckpt
+#   mvgformer-eval ckpt=... suite=generalization viz=true
+#   mvgformer-eval ckpt=... sources.roots.panoptic=/data/panoptic     # real Panoptic frames
+#   mvgformer-eval ckpt=... model=mvgformer    # check the weights against a model config
+#
+# Writes metrics.json (test/<set>/<metric>), results.md and results.csv (one row per set) and,
+# with viz=true, viz/<set>_<frame>_{views,3d,refinement}.png for the first viz_frames frames.
+defaults:
+  - _self_
+  - suite: in_domain
+  - sources: default
+  - trainer: cpu
+  - paths: default
+  - hydra: default
+  - optional model: null    # a conf/model config to check the checkpoint against (default: its own)
+
+task_name: eval
+ckpt: ???                   # the checkpoint (a path; relative to the working directory)
+input_size: null            # [W, H] network input; null: the training run's (stored in the checkpoint)
+batch_size: 1
+num_workers: 0
+postprocess: {}             # overrides of the checkpoint's post-processing (score_threshold, nms, ...)
+table_metrics: [ap25, ap50, ap100, ap150, map, mpjpe, recall500]
+viz: false                  # write pictures for a few frames of every set
+viz_frames: 2               # how many frames per set (the first ones)
+viz_sets: null              # null: every set; or a list of set names

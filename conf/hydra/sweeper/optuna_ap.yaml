@@ -1,0 +1,19 @@
+# @package hydra.sweeper
+# Optional Optuna sweeper (pip install hydra-optuna-sweeper): maximises what mvgformer-train
+# returns (the best checkpoint's val/<val_set>/ap25). Failed jobs return NaN (an Optuna failure).
+#
+#   mvgformer-train -m hydra/sweeper=optuna_ap hydra.sweeper.n_trials=20
+defaults:
+  - optuna
+
+direction: maximize
+study_name: mvgformer
+storage: null
+n_trials: 20
+n_jobs: 1
+sampler:
+  seed: 42
+params:
+  model.optim.lr: tag(log, interval(1e-4, 2e-3))
+  model.assignment.k: range(1, 6)
+  model.net.n_points: choice(2, 4, 8)

@@ -1,0 +1,71 @@
+# MVGFormer sized for the CPU main job (mvgformer-train with no overrides). The published sizes
+# are model=mvgformer_paper (used by experiment=paper). Every entry is an argument of
+# mvgformer.lit.MVGFormerModule; `net` is the network config stored in the checkpoint, so a
+# checkpoint rebuilds its model with nothing else. eval_sets is filled in from the data config.
+_target_: mvgformer.lit.MVGFormerModule
+_recursive_: false
+
+net:
+  _target_: mvgformer.model.MVGFormer
+  backbone:
+    _target_: mvgformer.model.PoseResNet
+    depth: 18                  # 18 | 34 | 50 (published 50)
+    width: 16                  # first-stage channels (published 64)
+    deconv_channels: [64, 64, 64]   # (published 256 each)
+    num_joints: 15
+    frozen: true               # the decoder trains on a frozen backbone (pre-trained: conf/pretrain)
+  num_queries: 64              # Q (published 1024 = a 32 x 32 grid)
+  num_layers: 3                # decoder layers (published 4)
+  num_joints: 15
+  d_model: 64                  # (published 256)
+  n_heads: 4                   # (published 8)
+  n_points: 4                  # sampling points per head and level (published 8)
+  ffn_dim: 128                 # f_gamma hidden size (published 1024)
+  dropout: 0.1
+  feature_levels: [0, 1, 2]    # backbone levels sampled (published 3 levels)
+  fusion: mlp                  # mlp | attention | mean (feature fusion over views)
+  use_ffn: true                # f_gamma on / off
+  geometry: triangulation      # triangulation | regression (model=learned_geometry)
+  mask_outside_views: false
+  level_correction: true
+  share_layers: false          # one set of decoder weights for all layers
+  embedding: person            # person | joint | human (appearance embedding of the queries)
+  query_init: grid             # grid | refine | gt_noise
+  gt_noise_sigma: 100.0
+  # default query-grid capture space (mm) for batches without one; the synthetic and real
+  # datasets carry their rig's space (Panoptic: centre [0, -500, 800], size [8000, 8000, 2000])
+  space_center: [0.0, -500.0, 800.0]
+  space_size: [8000.0, 8000.0, 2000.0]
+  score_threshold: 0.1         # between-layer query filtering at evaluation
+  filter_queries: true
+  undistort_iterations: 5
+  offset_scale: 1.0
+
+eval_sets: []                  # set by the task: the data config's evaluation sets
+
+loss:
+  weights: {loss_3d: 5.0, loss_2d: 5.0, loss_ce: 2.0}
+  layer_weighting: none        # none | exp | linear | final_only
+
+assignment:
+  method: knn                  # knn | hungarian
+  k: 5                         # W anchors per person (published 5)
+
+optim:
+  optimizer: adam              # adam | adamw
+  lr: 4.0e-4
+  weight_decay: 0.0
+  offset_lr_mult: 0.1          # sampling_offsets / reference_points
+  milestones: [40]             # MultiStepLR, per epoch
+  gamma: 0.1
+  cosine_t_max: null           # an int: CosineAnnealingLR instead
+
+postprocess:
+  score_threshold: 0.1
+  nms: true
+  dist_thr: 0.3
+  num_nearby_joints: 7
+  max_detections: 100
+
+pcp_sets: [shelf, campus]      # evaluation sets scored with PCP too (Shelf / Campus protocol)
+pcp_actors: 4                  # actor slots of the PCP ground truth (Shelf 4, Campus 3)

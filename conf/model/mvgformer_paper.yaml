@@ -1,0 +1,20 @@
+# The published MVGFormer (mvgformer-reference.md sections 1-2): ResNet-50 PoseResNet with
+# 256-channel deconvolutions, 1024 queries, 4 layers, d_model 256, 8 heads, 8 points, 3 levels,
+# FFN 1024, dropout 0.1; Adam 4e-4, offsets x0.1; KNN W=5; loss weights 5 / 5 / 2.
+defaults:
+  - mvgformer
+  - _self_
+
+net:
+  backbone:
+    depth: 50
+    width: 64
+    deconv_channels: [256, 256, 256]
+  num_queries: 1024
+  num_layers: 4
+  d_model: 256
+  n_heads: 8
+  n_points: 8
+  ffn_dim: 1024
+  dropout: 0.1
+  feature_levels: [0, 1, 2]

@@ -1,0 +1,40 @@
+# mvgformer-train: train MVGFormer, test its best checkpoint on every evaluation set.
+#
+#   mvgformer-train                                  the CPU main job: synthetic Panoptic rig, CMU0
+#   mvgformer-train debug=fdr                        one batch of everything (fast_dev_run)
+#   mvgformer-train debug=tiny                       a few-minute end-to-end run with real metrics
+#   mvgformer-train experiment=paper trainer=gpu     the published settings (docs/platform.md)
+#   mvgformer-train data=panoptic data.shared.root=/data/panoptic experiment=paper trainer=ddp
+#   mvgformer-train ckpt_path=RUN/checkpoints/last.ckpt   resume RUN where it stopped (in place)
+#   mvgformer-train sweep=queries                    a multirun of sweeps/queries.yaml
+#
+# Every run directory holds .hydra/, train.log, checkpoints/ (best.ckpt, last.ckpt), csv/ logs
+# and metrics.json. Model hyper-parameters live in conf/model/, data in conf/data/.
+defaults:
+  - _self_
+  - data: synthetic_cpu
+  - model: mvgformer
+  - pretrain: heatmap
+  - trainer: cpu
+  - callbacks: default
+  - logger: default
+  - paths: default
+  - hydra: default
+  - experiment: null
+  - sweep: null
+  - debug: null
+
+task_name: train
+seed: 42
+# the evaluation set that selects the best checkpoint (ModelCheckpoint on val/<val_set>/ap25);
+# every data config names its in-domain evaluation set after the training arrangement
+val_set: ${data.train.cameras}
+monitor: val/${val_set}/ap25
+# what main() returns to a sweeper: the best checkpoint's monitored metric by default; a test
+# metric (test/<set>/ap25) is taken from the test of the best checkpoint
+optimized_metric: ${monitor}
+sweep_name: adhoc          # names the multirun directory; set by the sweeps/ files
+train: true
+test: true
+ckpt_path: null            # resume from a Lightning checkpoint (a RUN/checkpoints/*.ckpt resumes RUN in place)
+init_ckpt: null            # start from a checkpoint's weights (finetuning; optimizer and epochs start afresh)

@@ -1,0 +1,8 @@
+# One GPU.
+defaults:
+  - cpu
+  - _self_
+
+accelerator: gpu
+devices: 1
+benchmark: true

@@ -1,0 +1,161 @@
+"""``mvgformer-compare``: several checkpoints on the same suite, side by side.
+
+A Hydra app on ``conf/compare.yaml``. Checkpoints are ``ckpts=[...]`` paths and / or every
+``<job>/checkpoints/best.ckpt`` of a multirun directory (``multirun=DIR``), labelled by the
+job's overrides. Each is evaluated like ``mvgformer-eval``; the outputs are
+``comparison.md`` / ``comparison.csv`` (rows: set x metric, one column per checkpoint),
+``comparison.png`` (a bar chart of ``chart_metric`` per set) and ``metrics.json``
+(``<label>/test/<set>/<metric>``).
+
+    mvgformer-compare ckpts=[runA/checkpoints/best.ckpt,runB/checkpoints/best.ckpt]
+    mvgformer-compare multirun=outputs/train/multiruns/queries/<time> suite=generalization
+"""
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Sequence, Tuple
+
+from omegaconf import DictConfig, OmegaConf
+
+from .common import echo, hydra_app, is_global_zero, markdown_table, output_dir, plain, write_csv, write_json
+from .eval import build_suite_sets, evaluate_checkpoint
+
+log = logging.getLogger(__name__)
+
+
+def _overrides(run_dir: Path) -> Dict[str, str]:
+    """A run's command-line overrides (``.hydra/overrides.yaml``), key -> value."""
+    path = run_dir / ".hydra" / "overrides.yaml"
+    if not path.is_file():
+        return {}
+    items = [str(o) for o in (OmegaConf.to_container(OmegaConf.load(path)) or [])]
+    pairs = [o.partition("=") for o in items if not o.startswith(("hydra.", "paths."))]
+    return {k.lstrip("+~"): v for k, _, v in pairs}
+
+
+def _run_dir(path: Path) -> Path:
+    return path.parent.parent if path.parent.name == "checkpoints" else path.parent
+
+
+def make_labels(paths: Sequence[Path]) -> List[str]:
+    """Labels from the overrides that differ between the runs (else the run directory names), unique."""
+    overrides = [_overrides(_run_dir(p)) for p in paths]
+    keys: List[str] = []
+    for o in overrides:
+        keys += [k for k in o if k not in keys]
+    varying = [k for k in keys if len({o.get(k, "") for o in overrides}) > 1]
+    labels = []
+    for path, o in zip(paths, overrides):
+        run = _run_dir(path)
+        short = " ".join(f"{k.rsplit('.', 1)[-1]}={o[k]}" for k in varying if k in o)
+        labels.append(f"{run.name}: {short}" if short else (run.name if run.name != "checkpoints" else path.stem))
+    seen: Dict[str, int] = {}
+    unique = []
+    for label in labels:
+        seen[label] = seen.get(label, 0) + 1
+        unique.append(label if seen[label] == 1 else f"{label} ({seen[label]})")
+    return unique
+
+
+def find_checkpoints(cfg: DictConfig) -> List[Tuple[str, Path]]:
+    """(label, path) of every checkpoint to compare, in order: ``ckpts``, then the multirun's jobs."""
+    paths = [Path(str(c)).expanduser().resolve() for c in (plain(cfg.get("ckpts")) or [])]
+    if cfg.get("multirun"):
+        root = Path(str(cfg.multirun)).expanduser().resolve()
+        if not root.is_dir():
+            raise FileNotFoundError(f"multirun directory not found: {root}")
+
+        def job_order(p: Path):
+            name = p.parent.parent.name
+            return (0, int(name), "") if name.isdigit() else (1, 0, name)
+
+        jobs = sorted(root.glob(f"*/checkpoints/{cfg.checkpoint_name}"), key=job_order)
+        if not jobs:
+            raise FileNotFoundError(f"{root}: no */checkpoints/{cfg.checkpoint_name} (did the jobs finish?)")
+        paths += jobs
+    if not paths:
+        raise ValueError("mvgformer-compare: nothing to compare; give ckpts=[...] and / or multirun=DIR")
+    labels = plain(cfg.get("labels"))
+    if labels:
+        if len(labels) != len(paths):
+            raise ValueError(f"labels: {len(labels)} given for {len(paths)} checkpoints")
+        labels = [str(l) for l in labels]
+    else:
+        labels = make_labels(paths)
+    return list(zip(labels, paths))
+
+
+def comparison_table(results: Mapping[str, Mapping[str, float]], sets: Sequence[str],
+                     metrics: Sequence[str]) -> Tuple[List[str], List[List[Any]]]:
+    """Rows: (set, metric); columns: one per checkpoint label."""
+    labels = list(results)
+    header = ["set", "metric"] + labels
+    rows = [[s, m] + [results[l].get(f"test/{s}/{m}") for l in labels] for s in sets for m in metrics]
+    return header, rows
+
+
+def bar_chart(results: Mapping[str, Mapping[str, float]], sets: Sequence[str], metric: str, path: Path,
+              title: str = "") -> Path:
+    """Grouped bars: one group per set, one bar per checkpoint."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    labels = list(results)
+    width = 0.8 / max(1, len(labels))
+    x = np.arange(len(sets))
+    fig, ax = plt.subplots(figsize=(max(5.0, 1.1 * len(sets) + 2.5), 4.0), dpi=110)
+    for i, label in enumerate(labels):
+        values = [results[label].get(f"test/{s}/{metric}") for s in sets]
+        values = [np.nan if v is None else v for v in values]
+        bars = ax.bar(x + (i - (len(labels) - 1) / 2) * width, values, width, label=label[:40])
+        ax.bar_label(bars, fmt="%.2f", fontsize=6)
+    ax.set_xticks(x)
+    ax.set_xticklabels(sets, rotation=30 if len(sets) > 4 else 0, ha="right" if len(sets) > 4 else "center")
+    ax.set_ylabel(metric)
+    if metric.startswith(("ap", "recall", "pcp", "map")):
+        ax.set_ylim(0, 1)
+    ax.set_title(title or f"{metric} per evaluation set", fontsize=10)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def run(cfg: DictConfig) -> Dict[str, float]:
+    """The Hydra task: evaluate every checkpoint, write the side-by-side table and the chart."""
+    out = output_dir(cfg)
+    checkpoints = find_checkpoints(cfg)
+    results: Dict[str, Dict[str, float]] = {}
+    for label, path in checkpoints:
+        log.info("evaluating %s: %s", label, path)
+        results[label] = evaluate_checkpoint(cfg, str(path), out / "runs" / f"{len(results):02d}")
+    if not is_global_zero():
+        return {}
+    sets = list(build_suite_sets(cfg.suite, cfg.sources))
+    metrics = list(plain(cfg.table_metrics))
+    header, rows = comparison_table(results, sets, metrics)
+    write_csv(out / "comparison.csv", header, rows)
+    legend = "\n".join(f"- `{label}`: {path}" for label, path in checkpoints)
+    text = (f"# Comparison on suite '{cfg.suite.get('name', '')}'\n\n{markdown_table(header, rows)}\n"
+            f"Checkpoints:\n{legend}\n")
+    (out / "comparison.md").write_text(text)
+    bar_chart(results, sets, str(cfg.chart_metric), out / "comparison.png")
+    flat = {f"{label}/{k}": v for label, m in results.items() for k, v in m.items()}
+    write_json(out / "metrics.json", flat)
+    echo(text)
+    return flat
+
+
+def main() -> None:
+    """Console-script entry point (``mvgformer-compare``)."""
+    hydra_app("compare", run)
+
+
+if __name__ == "__main__":
+    main()

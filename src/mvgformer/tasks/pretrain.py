@@ -1,0 +1,137 @@
+"""Backbone pre-training (2D joint heatmaps) with a cache keyed by what determines the result.
+
+The decoder trains on a frozen backbone (``mvgformer-reference.md`` section 2.3). Before the
+decoder's training, :func:`ensure_backbone` provides backbone weights:
+
+- ``pretrain.weights: FILE``: that state dict (a ``backbone.`` / ``module.`` prefix is stripped);
+- ``pretrain.enabled: false`` (``pretrain=none``): nothing (the backbone keeps its initial weights);
+- otherwise the cached weights ``${paths.cache_dir}/backbones/<key>.pt``, where ``key`` hashes
+  the backbone config, the pre-training settings and the data config; on a miss (or with
+  ``pretrain.cache: false``) :class:`~mvgformer.lit.BackbonePretrainModule` is trained and the
+  weights written (atomically), so later runs with the same backbone and data reuse them.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import time
+from pathlib import Path
+from typing import Any, Dict, Mapping, Optional, Tuple
+
+import torch
+from omegaconf import DictConfig
+
+from .checkpoint import CheckpointError, save_weights
+from .common import plain
+
+log = logging.getLogger(__name__)
+
+CACHE_VERSION = 1
+# pre-training settings that do not change the weights (left out of the cache key)
+_NOT_IN_KEY = ("enabled", "cache", "weights", "progress_bar", "log_every_n_steps", "accelerator")
+
+
+def cache_key(backbone: Mapping[str, Any], pretrain: Mapping[str, Any]) -> Tuple[str, Dict[str, Any]]:
+    """The cache key of a pre-training: (16 hex digits, the config it hashes).
+
+    Args:
+        backbone: the backbone config (``model.net.backbone``); ``frozen`` is ignored.
+        pretrain: the ``pretrain`` config, with its ``data`` resolved.
+    """
+    keyed = {
+        "version": CACHE_VERSION,
+        "backbone": {k: v for k, v in plain(backbone).items() if k != "frozen"},
+        "pretrain": {k: v for k, v in plain(pretrain).items() if k not in _NOT_IN_KEY},
+    }
+    text = json.dumps(keyed, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16], keyed
+
+
+def _strip_prefixes(state: Mapping[str, torch.Tensor]) -> Dict[str, torch.Tensor]:
+    out = {}
+    for k, v in state.items():
+        for prefix in ("module.", "net.backbone.", "backbone."):
+            if k.startswith(prefix):
+                k = k[len(prefix):]
+        out[k] = v
+    return out
+
+
+def read_backbone_weights(path: Path) -> Dict[str, torch.Tensor]:
+    """A backbone state dict from a file (ours: ``{"state_dict": ...}``; or a raw state dict)."""
+    path = Path(path).expanduser()
+    if not path.is_file():
+        raise FileNotFoundError(f"backbone weights not found: {path}")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # corrupt / pickled objects
+        raise CheckpointError(f"{path}: cannot read backbone weights ({type(exc).__name__}: {str(exc).splitlines()[0]})") from None
+    state = payload.get("state_dict", payload) if isinstance(payload, dict) else None
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise CheckpointError(f"{path}: not a backbone state dict")
+    return _strip_prefixes(state)
+
+
+def ensure_backbone(cfg: DictConfig, output_dir: Path) -> Optional[Path]:
+    """Backbone weights for this run (see the module docstring); None when pre-training is off."""
+    pre = cfg.get("pretrain")
+    if pre is None:
+        return None
+    if pre.get("weights"):
+        return Path(str(pre.weights)).expanduser().resolve()
+    if not pre.get("enabled", False):
+        return None
+    backbone = plain(cfg.model.net.backbone)
+    key, keyed = cache_key(backbone, plain(pre))
+    if pre.get("cache", True):
+        path = Path(str(cfg.paths.cache_dir)).expanduser() / "backbones" / f"{key}.pt"
+        if path.is_file():
+            try:
+                read_backbone_weights(path)
+                log.info("pre-trained backbone from the cache: %s", path)
+                return path
+            except CheckpointError as exc:
+                log.warning("ignoring a broken cached backbone (%s); pre-training again", exc)
+    else:
+        path = output_dir / "backbone.pt"
+    metrics = pretrain_backbone(backbone, pre, output_dir)
+    save_weights(path, {"state_dict": metrics.pop("state_dict"), "key": key, "config": keyed, "metrics": metrics})
+    path.with_suffix(".json").write_text(json.dumps({"key": key, "config": keyed, "metrics": metrics}, indent=2, default=str))
+    log.info("pre-trained backbone written to %s (%.0f s)", path, metrics["time_s"])
+    return path
+
+
+def pretrain_backbone(backbone: Mapping[str, Any], pre: DictConfig, output_dir: Path) -> Dict[str, Any]:
+    """Train the backbone on 2D heatmaps; returns ``state_dict``, ``loss``, ``steps``, ``time_s``."""
+    import lightning as L
+    from lightning.pytorch.loggers import CSVLogger
+
+    from ..data import MultiViewDataModule
+    from ..lit import BackbonePretrainModule
+
+    data = pre.get("data")
+    if data is None or data.get("train") is None:
+        raise ValueError("pretrain.data.train: no dataset to pre-train the backbone on (set pretrain=none to skip)")
+    tic = time.perf_counter()
+    L.seed_everything(int(pre.get("seed", 0)), workers=True, verbose=False)  # the caller re-seeds afterwards
+    datamodule = MultiViewDataModule(
+        train=data.train, shared=plain(data.get("shared")), batch_size=int(pre.batch_size),
+        num_workers=pre.get("num_workers", 0), max_people=data.get("max_people"), drop_last=True,
+    )
+    module = BackbonePretrainModule(backbone=dict(backbone), lr=float(pre.lr), sigma=float(pre.sigma))
+    trainer = L.Trainer(
+        max_steps=int(pre.max_steps), max_epochs=-1, accelerator=str(pre.get("accelerator", "auto")), devices=1,
+        precision=pre.get("precision", "32-true"), logger=CSVLogger(str(output_dir), name="pretrain"),
+        enable_checkpointing=False, enable_progress_bar=bool(pre.get("progress_bar", True)),
+        log_every_n_steps=int(pre.get("log_every_n_steps", 20)), enable_model_summary=False,
+        num_sanity_val_steps=0, limit_val_batches=0,
+    )
+    trainer.fit(module, datamodule=datamodule)
+    loss = trainer.callback_metrics.get("pretrain/loss")
+    return {
+        "state_dict": {k: v.detach().cpu().clone() for k, v in module.backbone.state_dict().items()},
+        "loss": None if loss is None else float(loss),
+        "steps": int(trainer.global_step),
+        "time_s": time.perf_counter() - tic,
+    }

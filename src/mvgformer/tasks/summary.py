@@ -1,0 +1,153 @@
+"""The multirun summary: a Hydra callback writing ``summary.csv`` and ``summary.md``.
+
+One row per job of the sweep directory: its number, status (``ok`` / ``failed`` / ``no
+metrics``), one column per override, the objective (the value returned to the sweeper) and
+the metrics of its ``metrics.json``. The tables are rebuilt from the job directories after every
+job (so a sweep that dies still leaves a summary) and at the end of the multirun; building
+them from the directories also covers launchers that run jobs in other processes (submitit).
+
+Configured in ``conf/hydra/default.yaml``::
+
+    callbacks:
+      summary:
+        _target_: mvgformer.tasks.summary.SweepSummary
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import traceback
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Sequence
+
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig, OmegaConf
+
+from .common import markdown_table, read_json, write_csv, write_json
+
+log = logging.getLogger(__name__)
+
+METRICS_FILE = "metrics.json"
+ERROR_FILE = "error.json"
+RETURN_FILE = "job_return.json"
+
+
+def _is_multirun(config: DictConfig) -> bool:
+    try:
+        return str(config.hydra.mode) in ("RunMode.MULTIRUN", "MULTIRUN")
+    except Exception:  # pragma: no cover
+        return False
+
+
+def _float(value: Any) -> Optional[float]:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        return None
+    return value
+
+
+def job_dirs(sweep_dir: Path) -> List[Path]:
+    """Job directories of a sweep (those with ``.hydra/overrides.yaml``), by job number."""
+    dirs = [p.parent.parent for p in Path(sweep_dir).glob("*/.hydra/overrides.yaml")]
+
+    def order(p: Path):
+        return (0, int(p.name), "") if p.name.isdigit() else (1, 0, p.name)
+
+    return sorted(dirs, key=order)
+
+
+def read_job(job_dir: Path) -> Dict[str, Any]:
+    """One row: ``job``, ``status``, ``overrides`` (key -> value), ``objective``, ``metrics``, ``error``."""
+    overrides: Dict[str, str] = {}
+    for item in OmegaConf.to_container(OmegaConf.load(job_dir / ".hydra" / "overrides.yaml")) or []:
+        key, _, value = str(item).partition("=")
+        overrides[key.lstrip("+~")] = value
+    metrics = read_json(job_dir / METRICS_FILE) if (job_dir / METRICS_FILE).is_file() else {}
+    ret = read_json(job_dir / RETURN_FILE) if (job_dir / RETURN_FILE).is_file() else {}
+    error = read_json(job_dir / ERROR_FILE).get("error") if (job_dir / ERROR_FILE).is_file() else None
+    if error:
+        status = "failed"
+    elif metrics:
+        status = "ok"
+    elif ret.get("status") == "COMPLETED":
+        status = "ok"
+    else:
+        status = "no metrics"
+    objective = _float(metrics.get("objective", ret.get("return_value")))
+    return {"job": job_dir.name, "status": status, "overrides": overrides, "objective": objective,
+            "metrics": {k: v for k, v in metrics.items() if k != "objective"}, "error": error}
+
+
+def summarize(sweep_dir: Path, md_metrics: Sequence[str] = ("ap25", "ap100", "map", "mpjpe"),
+              name: str = "summary") -> Optional[Path]:
+    """Write ``<sweep_dir>/summary.csv`` (every metric) and ``summary.md`` (the main ones)."""
+    sweep_dir = Path(sweep_dir)
+    rows = [read_job(d) for d in job_dirs(sweep_dir)]
+    if not rows:
+        return None
+    keys: List[str] = []
+    for r in rows:
+        keys += [k for k in r["overrides"] if k not in keys]
+    metric_keys = sorted({k for r in rows for k in r["metrics"]})
+    header = ["job", "status"] + keys + ["objective"] + metric_keys + ["error"]
+    table = [[r["job"], r["status"]] + [r["overrides"].get(k, "") for k in keys] + [r["objective"]]
+             + [r["metrics"].get(k) for k in metric_keys] + [r["error"] or ""] for r in rows]
+    write_csv(sweep_dir / f"{name}.csv", header, table)
+
+    varying = [k for k in keys if len({r["overrides"].get(k, "") for r in rows}) > 1]
+    common = [f"{k}={rows[0]['overrides'][k]}" for k in keys if k not in varying and k in rows[0]["overrides"]]
+    main = [k for k in metric_keys if k.startswith(("test/", "best/")) and k.rsplit("/", 1)[-1] in md_metrics]
+    md_header = ["job", "status"] + varying + ["objective"] + main
+    md_rows = [[r["job"], r["status"] if not r["error"] else f"failed: {r['error'][:80]}"]
+               + [r["overrides"].get(k, "") for k in varying] + [r["objective"]]
+               + [r["metrics"].get(k) for k in main] for r in rows]
+    ok = sum(r["status"] == "ok" for r in rows)
+    lines = [f"# Sweep summary: {sweep_dir}", "",
+             f"{len(rows)} jobs, {ok} ok, {len(rows) - ok} failed or without metrics.",
+             f"Common overrides: {' '.join(common) if common else '(none)'}", "",
+             "objective = the value returned to the sweeper (the best checkpoint's monitored metric).", "",
+             markdown_table(md_header, md_rows)]
+    (sweep_dir / f"{name}.md").write_text("\n".join(lines))
+    return sweep_dir / f"{name}.csv"
+
+
+class SweepSummary(Callback):
+    """Hydra callback: per job, record its status and return value; rebuild the summary tables.
+
+    Args:
+        md_metrics: metric names (last path part) shown in ``summary.md`` for every test set.
+        name: file stem of the tables.
+    """
+
+    def __init__(self, md_metrics: Sequence[str] = ("ap25", "ap100", "map", "mpjpe"), name: str = "summary"):
+        self.md_metrics, self.name = tuple(md_metrics), name
+
+    def on_job_end(self, config: DictConfig, job_return: Any, **kwargs: Any) -> None:
+        if not _is_multirun(config):
+            return
+        try:
+            job_dir = Path(str(config.hydra.runtime.output_dir))
+            status = getattr(job_return.status, "name", str(job_return.status))
+            value = getattr(job_return, "_return_value", None)
+            record: Dict[str, Any] = {"status": status}
+            if isinstance(value, BaseException):
+                if not (job_dir / ERROR_FILE).is_file():
+                    tb = "".join(traceback.format_exception(type(value), value, value.__traceback__))
+                    write_json(job_dir / ERROR_FILE, {"error": f"{type(value).__name__}: {value}", "traceback": tb})
+            else:
+                number = _float(value)
+                record["return_value"] = number if number is None or math.isfinite(number) else None
+            (job_dir / RETURN_FILE).write_text(json.dumps(record) + "\n")
+            summarize(Path(str(config.hydra.sweep.dir)), self.md_metrics, self.name)
+        except Exception:  # a summary problem must not stop the sweep
+            log.exception("SweepSummary: could not record the job")
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        try:
+            path = summarize(Path(str(config.hydra.sweep.dir)), self.md_metrics, self.name)
+            if path is not None:
+                log.info("sweep summary: %s and %s", path, path.with_suffix(".md"))
+        except Exception:
+            log.exception("SweepSummary: could not write the summary")

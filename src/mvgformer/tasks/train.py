@@ -1,0 +1,179 @@
+"""``mvgformer-train``: train MVGFormer, test the best checkpoint, write ``metrics.json``.
+
+A Hydra app on ``conf/train.yaml``. Steps: backbone weights (cached pre-training, see
+:mod:`.pretrain`), seed, data / model / callbacks / loggers / trainer from the config, fit,
+test the best checkpoint (``val/<val_set>/ap25``) on every evaluation set, ``metrics.json``
+(a flat dict: ``test/<set>/<metric>``, ``best/<monitor>``, ``objective``, timings), and the
+optimised metric (the best checkpoint's, by default) returned to a sweeper.
+
+    mvgformer-train                                   # the CPU main job (synthetic, CMU0)
+    mvgformer-train debug=fdr                         # one batch of everything
+    mvgformer-train experiment=paper trainer=gpu      # the published settings
+    mvgformer-train ckpt_path=RUN/checkpoints/last.ckpt   # resume RUN in place
+    mvgformer-train sweep=queries                     # a multirun of sweeps/queries.yaml
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+import traceback
+from pathlib import Path
+from typing import Any, Dict, Optional, Tuple
+
+from omegaconf import DictConfig
+
+from .checkpoint import SafeCheckpoint, check_fits, load_checkpoint, load_module_weights
+from .common import (
+    hand_over_to_ddp_children,
+    hydra_app,
+    instantiate_group,
+    is_multirun,
+    quiet_known_warnings,
+    output_dir,
+    plain,
+    resolved,
+    set_value,
+    write_json,
+)
+from .pretrain import ensure_backbone, read_backbone_weights
+
+log = logging.getLogger(__name__)
+
+ERROR_FILE = "error.json"
+METRICS_FILE = "metrics.json"
+
+
+def _metric_dict(metrics: Dict[str, Any], prefix: str) -> Dict[str, float]:
+    return {k: float(v) for k, v in metrics.items() if k.startswith(prefix)}
+
+
+def _monitor_checkpoint(trainer) -> Optional[Any]:
+    """The ModelCheckpoint that monitors a metric (the best-model one), if any."""
+    from lightning.pytorch.callbacks import ModelCheckpoint
+
+    for cb in trainer.callbacks:
+        if isinstance(cb, ModelCheckpoint) and cb.monitor:
+            return cb
+    return None
+
+
+def train(cfg: DictConfig) -> Tuple[Dict[str, Any], Dict[str, Any]]:
+    """Run one training job; returns (metrics, objects)."""
+    import lightning as L
+    from hydra.utils import instantiate
+
+    quiet_known_warnings()
+    tic = time.perf_counter()
+    out = output_dir(cfg)
+    metrics: Dict[str, Any] = {}
+
+    weights = ensure_backbone(cfg, out)
+    metrics["time/pretrain_s"] = time.perf_counter() - tic
+    if weights is not None:  # DDP child ranks load the same file instead of pre-training
+        set_value(cfg, "pretrain.weights", str(weights))
+
+    L.seed_everything(int(cfg.seed), workers=True)
+    datamodule = instantiate(cfg.data)
+    names = datamodule.eval_set_names
+    if cfg.val_set not in names:
+        raise ValueError(f"val_set='{cfg.val_set}' is not an evaluation set of the data config; sets: {names} "
+                         f"(set val_set=<one of them>)")
+    model = instantiate(cfg.model, eval_sets=names)
+    if weights is not None:
+        load_module_weights(model.net.backbone, read_backbone_weights(weights), f"backbone weights {weights}")
+    if cfg.get("init_ckpt"):
+        init = load_checkpoint(cfg.init_ckpt)
+        load_module_weights(model, {k: v for k, v in init["state_dict"].items() if not k.startswith(("ap.", "pcp."))},
+                            f"init_ckpt={cfg.init_ckpt}")
+        log.info("weights from init_ckpt=%s", cfg.init_ckpt)
+        del init
+    if cfg.get("ckpt_path"):
+        ckpt = load_checkpoint(cfg.ckpt_path)
+        check_fits(model.state_dict(), ckpt["state_dict"], f"ckpt_path={cfg.ckpt_path}")
+        del ckpt
+
+    callbacks = instantiate_group(cfg.get("callbacks"), "callbacks")
+    if cfg.trainer.get("enable_progress_bar") is False:  # trainer.enable_progress_bar=false wins
+        from lightning.pytorch.callbacks import ProgressBar
+
+        callbacks = [c for c in callbacks if not isinstance(c, ProgressBar)]
+    callbacks.append(SafeCheckpoint(plain(resolved(cfg))))
+    loggers = instantiate_group(cfg.get("logger"), "logger")
+    trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+
+    with hand_over_to_ddp_children(cfg, out):
+        fit_tic = time.perf_counter()
+        if cfg.get("train", True):
+            trainer.fit(model, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"), weights_only=True)
+        metrics["time/fit_s"] = time.perf_counter() - fit_tic
+        fit_metrics = dict(trainer.callback_metrics)
+        ckpt_cb = _monitor_checkpoint(trainer)
+        best_path = ckpt_cb.best_model_path if ckpt_cb is not None else ""
+        if ckpt_cb is not None and ckpt_cb.best_model_score is not None:
+            metrics[f"best/{ckpt_cb.monitor}"] = float(ckpt_cb.best_model_score)
+        if cfg.get("test", True):
+            test_tic = time.perf_counter()
+            if not best_path:
+                log.warning("no best checkpoint (fast_dev_run or no validation): testing the current weights")
+            trainer.test(model, datamodule=datamodule, ckpt_path=best_path or None, weights_only=True)
+            metrics.update(_metric_dict(trainer.callback_metrics, "test/"))
+            metrics["time/test_s"] = time.perf_counter() - test_tic
+
+    metrics.update({"train/global_step": int(trainer.global_step), "train/epochs": int(trainer.current_epoch)})
+    if "train/loss" in fit_metrics:
+        metrics["train/loss"] = float(fit_metrics["train/loss"])
+    metrics["objective"] = objective(cfg, metrics, fit_metrics)
+    metrics["time/total_s"] = time.perf_counter() - tic
+    if trainer.is_global_zero:
+        write_json(out / METRICS_FILE, metrics)
+        log.info("metrics: %s", out / METRICS_FILE)
+        if best_path:
+            log.info("best checkpoint: %s", best_path)
+    return metrics, {"model": model, "datamodule": datamodule, "trainer": trainer, "best_checkpoint": best_path}
+
+
+def objective(cfg: DictConfig, metrics: Dict[str, Any], fit_metrics: Dict[str, Any]) -> float:
+    """The optimised metric: the best checkpoint's when it is the monitored one, else the test or
+    last validation value; NaN when it was never computed."""
+    name = cfg.get("optimized_metric")
+    if not name:
+        return float("nan")
+    for key in (f"best/{name}", name):
+        if key in metrics:
+            return float(metrics[key])
+    if name in fit_metrics:
+        return float(fit_metrics[name])
+    log.warning("optimized_metric '%s' was not computed; returning NaN", name)
+    return float("nan")
+
+
+def run(cfg: DictConfig) -> float:
+    """The Hydra task: train, return the objective. Under a multirun a failing job is recorded
+    in ``error.json`` of its directory and returns NaN, so the other jobs still run."""
+    if not is_multirun():
+        metrics, _ = train(cfg)
+        return metrics["objective"]
+    try:
+        metrics, _ = train(cfg)
+        return metrics["objective"]
+    except Exception as exc:  # noqa: BLE001 - a sweep goes on with the other jobs
+        log.exception("job failed")
+        root = exc
+        while root.__cause__ is not None:  # Hydra wraps instantiation errors
+            root = root.__cause__
+        try:
+            write_json(Path(str(cfg.paths.output_dir)) / ERROR_FILE,
+                       {"error": f"{type(root).__name__}: {root}", "traceback": traceback.format_exc()})
+        except Exception:  # pragma: no cover - the run dir itself is broken
+            log.exception("could not write %s", ERROR_FILE)
+        return math.nan
+
+
+def main() -> None:
+    """Console-script entry point (``mvgformer-train``)."""
+    hydra_app("train", run)
+
+
+if __name__ == "__main__":
+    main()

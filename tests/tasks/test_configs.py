@@ -1,0 +1,159 @@
+"""Every config composes, and what it describes instantiates (data, model, trainer, callbacks, loggers)."""
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+from hydra.utils import instantiate
+
+from mvgformer.lit import MVGFormerModule
+from mvgformer.tasks.common import conf_dir, instantiate_group, sweeps_dir
+
+from .conftest import compose_cfg
+
+CONF = conf_dir()
+
+
+def _names(group: str):
+    return sorted(p.stem for p in (CONF / group).glob("*.yaml"))
+
+
+def _has(module: str) -> bool:
+    return importlib.util.find_spec(module) is not None
+
+
+def _instantiate_train_parts(cfg):
+    datamodule = instantiate(cfg.data)
+    assert cfg.val_set in datamodule.eval_set_names
+    model = instantiate(cfg.model, eval_sets=datamodule.eval_set_names)
+    assert isinstance(model, MVGFormerModule)
+    callbacks = instantiate_group(cfg.callbacks, "callbacks")
+    loggers = instantiate_group(cfg.logger, "logger")
+    return datamodule, model, callbacks, loggers
+
+
+def test_the_default_train_config_is_the_cpu_main_job(tmp_path):
+    cfg = compose_cfg("train", [], tmp_path / "run")
+    assert cfg.trainer.accelerator == "cpu" and cfg.trainer.devices == 1
+    assert cfg.data.train._target_.endswith("SyntheticMultiViewDataset") and cfg.data.train.cameras == "CMU0"
+    assert cfg.val_set == "CMU0" and cfg.monitor == "val/CMU0/ap25" and cfg.optimized_metric == "val/CMU0/ap25"
+    assert cfg.callbacks.model_checkpoint.monitor == "val/CMU0/ap25"
+    assert cfg.pretrain.enabled and cfg.model.net.backbone.frozen
+    datamodule, model, callbacks, loggers = _instantiate_train_parts(cfg)
+    trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers)
+    assert trainer.max_epochs == cfg.trainer.max_epochs
+    assert {type(c).__name__ for c in callbacks} >= {"ModelCheckpoint", "TQDMProgressBar"}
+    assert "CSVLogger" in {type(l).__name__ for l in loggers}
+
+
+@pytest.mark.parametrize("experiment", _names("experiment"))
+def test_every_experiment_composes_and_instantiates(tmp_path, experiment):
+    cfg = compose_cfg("train", [f"experiment={experiment}", "trainer=cpu"], tmp_path / "run")
+    datamodule, model, _, _ = _instantiate_train_parts(cfg)
+    if experiment == "paper":
+        net = cfg.model.net
+        assert (net.num_queries, net.num_layers, net.backbone.depth, net.n_heads, net.n_points, len(net.feature_levels)) \
+            == (1024, 4, 50, 8, 8, 3)
+        assert list(cfg.data.shared.input_size) == [960, 512] and cfg.trainer.max_epochs == 40
+        assert model.net.Q == 1024
+
+
+@pytest.mark.parametrize("group, option", [(g, o) for g in ("model", "trainer", "callbacks", "logger", "pretrain", "debug",
+                                                             "data", "paths")
+                                           for o in _names(g)])
+def test_every_group_option_composes_with_train(tmp_path, group, option):
+    overrides = [f"{group}={option}"]
+    if group == "data" and option in ("panoptic", "shelf", "campus"):
+        overrides.append("data.shared.root=/nonexistent")  # readers are built lazily: composing needs no data
+    cfg = compose_cfg("train", overrides, tmp_path / "run")
+    if group in ("model", "debug", "pretrain"):
+        _instantiate_train_parts(cfg)
+    elif group in ("callbacks", "logger"):
+        instantiate_group(cfg.get(group), group)
+    elif group == "trainer":
+        if "_target_" in (cfg.trainer.get("strategy") or {}):
+            instantiate(cfg.trainer.strategy)
+        # every entry is a Trainer argument (built on the CPU here, whatever the accelerator)
+        instantiate(cfg.trainer, logger=False, accelerator="cpu", devices=1, strategy="auto", num_nodes=1)
+
+
+def test_ddp_cpu_is_two_gloo_processes(tmp_path):
+    cfg = compose_cfg("train", ["trainer=ddp_cpu"], tmp_path / "run")
+    assert cfg.trainer.devices == 2 and cfg.trainer.accelerator == "cpu"
+    assert cfg.trainer.strategy.process_group_backend == "gloo"
+    strategy = instantiate(cfg.trainer.strategy)
+    assert type(strategy).__name__ == "DDPStrategy"
+
+
+@pytest.mark.parametrize("sweep", sorted(p.stem for p in sweeps_dir().glob("*.yaml")))
+def test_every_sweep_is_a_multirun_definition(tmp_path, sweep):
+    cfg = compose_cfg("train", [f"sweep={sweep}"], tmp_path / "run")
+    assert str(cfg.hydra.mode) == "RunMode.MULTIRUN"
+    assert cfg.sweep_name == sweep and len(cfg.hydra.sweeper.params) >= 1
+    text = (sweeps_dir() / f"{sweep}.yaml").read_text()
+    assert f"mvgformer-train sweep={sweep}" in text  # the command is documented in the file
+    for key in cfg.hydra.sweeper.params:
+        assert len(str(cfg.hydra.sweeper.params[key]).split(",")) >= 2
+
+
+def test_the_published_ablation_values_are_swept(tmp_path):
+    values = {s: str(compose_cfg("train", [f"sweep={s}"], tmp_path / s).hydra.sweeper.params[k])
+              for s, k in [("queries", "model.net.num_queries"), ("layers", "model.net.num_layers"),
+                           ("knn", "model.assignment.k"), ("fusion", "model.net.fusion"),
+                           ("embedding", "model.net.embedding")]}
+    assert values == {"queries": "128,256,512,1024,1280", "layers": "1,2,3,4,5", "knn": "1,2,3,4,5,6",
+                      "fusion": "mlp,attention,mean", "embedding": "person,joint,human"}
+
+
+@pytest.mark.parametrize("app", ["eval", "suite", "compare"])
+def test_the_evaluation_apps_compose(tmp_path, app):
+    cfg = compose_cfg(app, ["ckpt=x.ckpt"], tmp_path / "run")
+    assert cfg.task_name == app and len(cfg.suite.sets) >= 1
+    if app == "suite":
+        assert set(cfg.suite.sets) == {"CMU0", "CMU0ex3", "CMU0ex4", "CMU0ex6", "CMU0ex7", "CMU1", "CMU2", "CMU3",
+                                       "CMU4", "shelf", "campus"}
+
+
+@pytest.mark.parametrize("suite", _names("suite"))
+def test_every_suite_builds_its_datasets(tmp_path, suite):
+    from mvgformer.data.datamodule import build_dataset
+    from mvgformer.tasks.eval import build_suite_sets
+
+    cfg = compose_cfg("eval", ["ckpt=x.ckpt", f"suite={suite}", "sources.frames=1"], tmp_path / "run")
+    sets = build_suite_sets(cfg.suite, cfg.sources)
+    for table in cfg.suite.get("tables") or []:
+        assert set(table.sets) <= set(sets)
+    for name, spec in sets.items():
+        dataset = build_dataset(spec, {"input_size": [64, 36]}, name)
+        assert len(dataset) == 1
+
+
+def test_real_data_roots_switch_a_source_to_its_reader(tmp_path):
+    from mvgformer.tasks.eval import build_suite_sets
+
+    cfg = compose_cfg("suite", ["ckpt=x.ckpt", "sources.roots.shelf=/data/Shelf"], tmp_path / "run")
+    sets = build_suite_sets(cfg.suite, cfg.sources)
+    assert sets["shelf"]["_target_"] == "mvgformer.data.ShelfDataset" and sets["shelf"]["root"] == "/data/Shelf"
+    assert sets["campus"]["_target_"].endswith("SyntheticMultiViewDataset")
+    assert sets["CMU1"]["cameras"] == "CMU1"
+
+
+@pytest.mark.skipif(not _has("hydra_plugins.hydra_submitit_launcher"), reason="hydra-submitit-launcher not installed")
+def test_the_slurm_launcher_config_composes(tmp_path):
+    cfg = compose_cfg("train", ["hydra/launcher=slurm", "trainer=ddp", "trainer.devices=8"], tmp_path / "run")
+    assert cfg.hydra.launcher._target_.endswith("SlurmLauncher")
+    assert cfg.hydra.launcher.tasks_per_node == 8 and cfg.hydra.launcher.gpus_per_node == 8
+
+
+@pytest.mark.skipif(not _has("hydra_plugins.hydra_optuna_sweeper"), reason="hydra-optuna-sweeper not installed")
+def test_the_optuna_sweeper_config_composes(tmp_path):
+    cfg = compose_cfg("train", ["hydra/sweeper=optuna_ap"], tmp_path / "run")
+    assert cfg.hydra.sweeper._target_.endswith("OptunaSweeper") and cfg.hydra.sweeper.direction == "maximize"
+
+
+def test_the_paths_land_in_the_repository_outputs(tmp_path):
+    from mvgformer.tasks.common import repo_root
+
+    register = compose_cfg("train", [], tmp_path / "run")
+    assert Path(register.paths.root_dir) == repo_root()

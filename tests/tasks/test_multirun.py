@@ -1,0 +1,43 @@
+"""A real multirun (a sweeps/ definition plus a command-line sweep): summary.csv / summary.md
+with one row per job, a failing job marked while the others run; mvgformer-compare on it."""
+from __future__ import annotations
+
+import csv
+import math
+
+from .conftest import EVAL_TINY, TINY, compose_cfg, run_cli
+
+
+def test_a_sweep_writes_a_summary_and_survives_a_failing_job(tmp_path):
+    logs = tmp_path / "logs"
+    result = run_cli("train", ["sweep=weight_sharing", "model.net.fusion=mlp,bogus", *TINY, f"paths.log_dir={logs}"],
+                     cwd=tmp_path, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    sweeps = list((logs / "train" / "multiruns" / "weight_sharing").iterdir())
+    assert len(sweeps) == 1
+    sweep = sweeps[0]
+    rows = list(csv.DictReader((sweep / "summary.csv").open()))
+    assert [r["job"] for r in rows] == ["0", "1", "2", "3"]
+    by = {(r["model.net.share_layers"].lower(), r["model.net.fusion"]): r for r in rows}
+    assert set(by) == {("false", "mlp"), ("false", "bogus"), ("true", "mlp"), ("true", "bogus")}
+    for share in ("false", "true"):
+        ok, bad = by[(share, "mlp")], by[(share, "bogus")]
+        assert ok["status"] == "ok" and not math.isnan(float(ok["objective"]))
+        assert float(ok["test/CMU0/mpjpe"]) > 0 and ok["best/val/CMU0/ap25"] != ""
+        assert bad["status"] == "failed" and "fusion must be one of" in bad["error"] and bad["objective"] == ""
+        assert (sweep / bad["job"] / "error.json").is_file()
+        assert (sweep / ok["job"] / "checkpoints" / "best.ckpt").is_file()
+    md = (sweep / "summary.md").read_text()
+    assert "4 jobs, 2 ok" in md and "| model.net.share_layers | model.net.fusion |" in md and "failed:" in md
+    assert "debug=tiny" in md.split("Common overrides:")[1].splitlines()[0]  # constant overrides listed once
+
+    # compare every best checkpoint of the multirun side by side
+    from mvgformer.tasks.compare import run
+
+    out = tmp_path / "compare"
+    flat = run(compose_cfg("compare", [f"multirun={sweep}", *EVAL_TINY], out))
+    header = next(csv.reader((out / "comparison.csv").open()))
+    assert header[:2] == ["set", "metric"] and len(header) == 4
+    assert header[2:] == ["0: share_layers=False", "2: share_layers=True"]
+    assert (out / "comparison.png").stat().st_size > 1000 and "| CMU0 | ap25 |" in (out / "comparison.md").read_text()
+    assert len([k for k in flat if k.endswith("/test/CMU0/ap25")]) == 2

@@ -1,0 +1,82 @@
+"""mvgformer-train: fast_dev_run, a real tiny training, safe checkpoints, the backbone cache."""
+from __future__ import annotations
+
+import json
+import math
+
+import torch
+
+from mvgformer.tasks.checkpoint import load_checkpoint, run_config
+from mvgformer.tasks.pretrain import ensure_backbone
+
+from .conftest import TINY, compose_cfg, read_metrics, run_cli, single_run_dir
+
+
+def test_fast_dev_run_from_another_directory_writes_metrics_json(tmp_path):
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    logs = tmp_path / "logs"
+    result = run_cli("train", ["debug=fdr", *TINY[1:], "debug=fdr", f"paths.log_dir={logs}"], cwd=work)
+    assert result.returncode == 0, result.stderr[-3000:]
+    run = single_run_dir(logs)
+    metrics = read_metrics(run)
+    assert metrics["train/global_step"] == 1
+    assert {"test/CMU0/ap25", "test/CMU0/ap100", "test/CMU0/mpjpe", "test/CMU0/map"} <= set(metrics)
+    assert (run / ".hydra" / "config.yaml").is_file() and (run / "train.log").is_file()
+    assert not list(work.iterdir())  # nothing written in the working directory
+
+
+def test_training_tests_the_best_checkpoint_and_returns_its_metric(trained_run):
+    metrics = read_metrics(trained_run)
+    assert metrics["train/global_step"] == 12 and metrics["train/epochs"] == 2  # 6 frames x 2 epochs
+    for name in ("ap25", "ap50", "ap100", "ap150", "map", "mpjpe", "recall500"):
+        assert f"test/CMU0/{name}" in metrics
+    assert metrics["objective"] == metrics["best/val/CMU0/ap25"]
+    assert (trained_run / "checkpoints" / "best.ckpt").is_file()
+    assert (trained_run / "checkpoints" / "last.ckpt").is_file()
+    assert list((trained_run / "csv").glob("version_*/metrics.csv"))
+
+
+def test_checkpoints_load_with_weights_only_and_carry_plain_configs(trained_run):
+    for name in ("best.ckpt", "last.ckpt"):
+        ckpt = torch.load(trained_run / "checkpoints" / name, map_location="cpu", weights_only=True)
+        net = ckpt["hyper_parameters"]["net"]
+        assert type(net) is dict and net["_target_"] == "mvgformer.model.MVGFormer"
+        assert type(net["backbone"]) is dict and net["num_queries"] == 16
+        cfg = run_config(ckpt)
+        assert cfg["data"]["shared"]["input_size"] == [128, 72] and cfg["val_set"] == "CMU0"
+        json.dumps(cfg)  # plain all the way down
+    assert load_checkpoint(trained_run / "checkpoints" / "best.ckpt")["epoch"] in (0, 1)
+
+
+def test_the_pretrained_backbone_is_cached_and_reused(trained_run, tmp_path):
+    cfg = compose_cfg("train", TINY + ["trainer.max_epochs=2"], trained_run.parent / "again")
+    cached = ensure_backbone(cfg, trained_run.parent / "again")
+    assert cached is not None and cached.parent == trained_run.parent / "cache" / "backbones"
+    stamp = cached.stat().st_mtime_ns
+    assert ensure_backbone(cfg, trained_run.parent / "again") == cached and cached.stat().st_mtime_ns == stamp
+    other = compose_cfg("train", TINY + ["pretrain.lr=0.01"], trained_run.parent / "other")
+    from mvgformer.tasks.pretrain import cache_key
+
+    key = lambda c: cache_key(c.model.net.backbone, c.pretrain)[0]  # noqa: E731
+    assert key(other) != key(cfg)
+    frozen = compose_cfg("train", TINY + ["model.net.backbone.frozen=false", "trainer=ddp_cpu"], tmp_path / "x")
+    assert key(frozen) == key(cfg)  # freezing and the trainer do not change the pre-trained weights
+
+
+def test_the_decoder_trains_on_the_frozen_pretrained_backbone(trained_run):
+    ckpt = load_checkpoint(trained_run / "checkpoints" / "last.ckpt")
+    backbone = torch.load(next((trained_run.parent / "cache" / "backbones").glob("*.pt")), weights_only=True)
+    for k, v in backbone["state_dict"].items():
+        assert torch.equal(ckpt["state_dict"][f"net.backbone.{k}"], v), k
+
+
+def test_no_pretraining_and_no_test(tmp_path):
+    from mvgformer.tasks.train import train
+
+    tiny = [o for o in TINY if not o.startswith("pretrain.")]
+    cfg = compose_cfg("train", tiny + ["pretrain=none", "test=false", "trainer.max_epochs=1"], tmp_path / "run")
+    metrics, objects = train(cfg)
+    assert not any(k.startswith("test/") for k in metrics) and metrics["time/pretrain_s"] < 1.0
+    assert not math.isnan(metrics["objective"])
+    assert not (tmp_path / "cache").exists()
