@@ -20,7 +20,10 @@ def _names(group: str):
 
 
 def _has(module: str) -> bool:
-    return importlib.util.find_spec(module) is not None
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ModuleNotFoundError:  # a parent package (e.g. hydra_plugins) is missing
+        return False
 
 
 def _instantiate_train_parts(cfg):

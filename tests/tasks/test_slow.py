@@ -34,8 +34,14 @@ def test_ddp_jobs_of_a_multirun_each_keep_one_directory(tmp_path):
     assert sorted(p.name for p in sweep.iterdir() if p.is_dir() and not p.name.startswith(".")) == ["0", "1"]
 
 
-@pytest.mark.skipif(importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None,
-                    reason="hydra-submitit-launcher not installed")
+def _has(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ModuleNotFoundError:  # a parent package (e.g. hydra_plugins) is missing
+        return False
+
+
+@pytest.mark.skipif(not _has("hydra_plugins.hydra_submitit_launcher"), reason="hydra-submitit-launcher not installed")
 def test_the_submitit_launcher_runs_a_sweep_locally(tmp_path):
     logs = tmp_path / "logs"
     result = run_cli("train", ["-m", "hydra/launcher=submitit_local", "hydra.launcher.timeout_min=20", *TINY,

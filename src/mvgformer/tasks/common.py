@@ -214,9 +214,16 @@ def set_value(cfg: DictConfig, key: str, value: Any) -> None:
         OmegaConf.update(cfg, key, value, merge=False, force_add=True)
 
 
+def _has_module(name: str) -> bool:
+    try:
+        return importlib.util.find_spec(name) is not None
+    except ModuleNotFoundError:  # a parent package is missing
+        return False
+
+
 def _available(requires: Any) -> bool:
     names = [requires] if isinstance(requires, str) else list(requires or [])
-    return not names or any(importlib.util.find_spec(n) is not None for n in names)
+    return not names or any(_has_module(n) for n in names)
 
 
 def instantiate_group(group: Optional[DictConfig], what: str) -> List[Any]:
