@@ -13,7 +13,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from torch import Tensor  # noqa: E402
 
-from .skeleton3d import PRED_COLORS, draw_skeletons, set_equal_3d  # noqa: E402
+from .skeleton3d import PRED_COLORS, draw_skeletons, save_figure, set_equal_3d  # noqa: E402
 
 
 @torch.no_grad()
@@ -91,9 +91,4 @@ def plot_refinement(tracked: Dict[str, Tensor], gt: Optional[Tensor] = None, tit
     if error.shape[1]:
         ax.legend(fontsize=6)
     fig.suptitle(title or "refinement layer by layer (dashed: ground truth)", fontsize=10)
-    fig.tight_layout()
-    if path is not None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path)
-        plt.close(fig)
-    return fig
+    return save_figure(fig, path)

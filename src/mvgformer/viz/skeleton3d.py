@@ -15,6 +15,16 @@ from ..geometry import PANOPTIC15  # noqa: E402
 PRED_COLORS = ["#e63c32", "#3278f0", "#f0aa1e", "#b43cdc", "#1ec8c8", "#f064aa"]
 
 
+def save_figure(fig, path=None):
+    """Lay the figure out; with a path, write it (folders created) and close it. Returns fig."""
+    fig.tight_layout()
+    if path is not None:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path)
+        plt.close(fig)
+    return fig
+
+
 def _as_np(x) -> np.ndarray:
     return x.detach().cpu().double().numpy() if hasattr(x, "detach") else np.asarray(x, float)
 
@@ -72,9 +82,4 @@ def plot_skeletons_3d(gt: Optional[np.ndarray] = None, pred: Optional[np.ndarray
     if pts:
         ax.legend(loc="upper left", fontsize=7)
     ax.view_init(elev=25, azim=-60)
-    fig.tight_layout()
-    if path is not None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path)
-        plt.close(fig)
-    return fig
+    return save_figure(fig, path)
