@@ -38,16 +38,6 @@ class FeatureRows(NamedTuple):
         return self.rows.shape[1] - 1
 
     @property
-    def features(self) -> Tensor:
-        """(R, C) the feature columns (a view)."""
-        return self.rows[:, :-1]
-
-    @property
-    def interior(self) -> Tensor:
-        """(R,) 1 inside the map, 0 on the border."""
-        return self.rows[:, -1]
-
-    @property
     def padded_width(self) -> int:
         return self.width + PAD_BEFORE + PAD_AFTER
 
