@@ -2,18 +2,16 @@
 # are model=mvgformer_paper (used by experiment=paper). Every entry is an argument of
 # mvgformer.lit.MVGFormerModule; `net` is the network config stored in the checkpoint, so a
 # checkpoint rebuilds its model with nothing else. eval_sets is filled in from the data config.
+defaults:
+  - backbone@net.backbone: pose_resnet_cpu
+  - _self_
+
 _target_: mvgformer.lit.MVGFormerModule
 _recursive_: false
 
 net:
   _target_: mvgformer.model.MVGFormer
-  backbone:
-    _target_: mvgformer.model.PoseResNet
-    depth: 18                  # 18 | 34 | 50 (published 50)
-    width: 16                  # first-stage channels (published 64)
-    deconv_channels: [64, 64, 64]   # (published 256 each)
-    num_joints: 15
-    frozen: true               # the decoder trains on a frozen backbone (pre-trained: conf/pretrain)
+  # backbone: conf/model/backbone/pose_resnet_cpu.yaml (shared with conf/model/baseline.yaml)
   num_queries: 64              # Q (published 1024 = a 32 x 32 grid)
   num_layers: 3                # decoder layers (published 4)
   num_joints: 15

@@ -72,6 +72,9 @@ class PoseResNet(nn.Module):
         width: channels of the first stage (64 in the published model; smaller for CPU runs).
         frozen: freeze weights and batch-norm statistics (the decoder trains on a frozen
             backbone).
+        lateral: add 1 x 1 lateral connections from ``layer3``, ``layer2`` and ``layer1`` to the
+            three deconvolution outputs of the same resolution (a U-Net-like variant, not in the
+            published model; it localises joints sooner when trained from scratch).
     """
 
     def __init__(
@@ -81,6 +84,7 @@ class PoseResNet(nn.Module):
         deconv_channels: Sequence[int] = (256, 256, 256),
         width: int = 64,
         frozen: bool = False,
+        lateral: bool = False,
     ):
         super().__init__()
         if depth not in RESNET_SPECS:
@@ -107,6 +111,10 @@ class PoseResNet(nn.Module):
             ]
             in_ch = out_ch
         self.deconv_layers = nn.Sequential(*deconv)
+        self.lateral_layers: nn.ModuleList | None = None
+        if lateral:  # layer3 (stride 16), layer2 (8), layer1 (4) -> deconvolution outputs
+            skip_ch = [width * 4 * block.expansion, width * 2 * block.expansion, width * block.expansion]
+            self.lateral_layers = nn.ModuleList(nn.Conv2d(c, o, 1) for c, o in zip(skip_ch, deconv_channels))
         self.final_layer = nn.Conv2d(in_ch, num_joints, 1)
         self.feature_channels: Tuple[int, ...] = tuple(reversed(tuple(deconv_channels)))
         self._init_weights()
@@ -162,10 +170,16 @@ class PoseResNet(nn.Module):
             heatmaps: (N, num_joints, H/4, W/4) or None.
         """
         x = self.maxpool(self.relu(self.bn1(self.conv1(images))))
-        x = self.layer4(self.layer3(self.layer2(self.layer1(x))))
+        c1 = self.layer1(x)
+        c2 = self.layer2(c1)
+        c3 = self.layer3(c2)
+        x = self.layer4(c3)
+        skips = (c3, c2, c1)
         feats: List[Tensor] = []
         for i in range(0, len(self.deconv_layers), 3):
             x = self.deconv_layers[i](x)
+            if self.lateral_layers is not None:
+                x = x + self.lateral_layers[i // 3](skips[i // 3])
             feats.append(x)
             x = self.deconv_layers[i + 2](self.deconv_layers[i + 1](x))
         hm = self.final_layer(x) if heatmaps else None

@@ -104,7 +104,11 @@ def train(cfg: DictConfig) -> Tuple[Dict[str, Any], Dict[str, Any]]:
 
     with hand_over_to_ddp_children(cfg, out):
         fit_tic = time.perf_counter()
-        if cfg.get("train", True):
+        trainable = any(p.requires_grad for p in model.parameters())
+        if cfg.get("train", True) and not trainable:
+            log.info("the model has no trainable parameters (e.g. model=baseline): no fit; its checkpoint is "
+                     "written after the test")
+        elif cfg.get("train", True):
             trainer.fit(model, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"), weights_only=True)
         metrics["time/fit_s"] = time.perf_counter() - fit_tic
         fit_metrics = dict(trainer.callback_metrics)
@@ -119,6 +123,9 @@ def train(cfg: DictConfig) -> Tuple[Dict[str, Any], Dict[str, Any]]:
             trainer.test(model, datamodule=datamodule, ckpt_path=best_path or None, weights_only=True)
             metrics.update(_metric_dict(trainer.callback_metrics, "test/"))
             metrics["time/test_s"] = time.perf_counter() - test_tic
+            if not trainable and ckpt_cb is not None and ckpt_cb.dirpath:  # the fixed model, for mvgformer-eval
+                best_path = str(Path(ckpt_cb.dirpath) / f"{ckpt_cb.filename or 'best'}.ckpt")
+                trainer.save_checkpoint(best_path)
 
     metrics.update({"train/global_step": int(trainer.global_step), "train/epochs": int(trainer.current_epoch)})
     if "train/loss" in fit_metrics:
@@ -139,7 +146,8 @@ def objective(cfg: DictConfig, metrics: Dict[str, Any], fit_metrics: Dict[str, A
     name = cfg.get("optimized_metric")
     if not name:
         return float("nan")
-    for key in (f"best/{name}", name):
+    test_name = name.replace("val/", "test/", 1)  # a model that was not fit (nothing to train) has test metrics only
+    for key in (f"best/{name}", name, test_name):
         if key in metrics:
             return float(metrics[key])
     if name in fit_metrics:

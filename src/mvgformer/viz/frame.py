@@ -13,7 +13,8 @@ CAMERA_KEYS = ("K", "R", "t", "dist", "affine")
 
 def write_frame_pictures(batch: Dict[str, object], pred: Dict[str, object], out_dir: Path, prefix: str,
                          sample: int = 0) -> List[Path]:
-    """Write ``<prefix>_views.png``, ``<prefix>_3d.png`` and ``<prefix>_refinement.png``.
+    """Write ``<prefix>_views.png``, ``<prefix>_3d.png`` and ``<prefix>_refinement.png`` (the last
+    only for networks that refine queries layer by layer).
 
     Args:
         batch: a collated batch (data contract). pred: ``MVGFormerModule.predict_poses`` output
@@ -38,6 +39,8 @@ def write_frame_pictures(batch: Dict[str, object], pred: Dict[str, object], out_
     centres = -(R.transpose(-1, -2) @ t.unsqueeze(-1)).squeeze(-1)  # (V, 3) camera centres
     plot_skeletons_3d(gt, poses, centres if gt.shape[0] == 0 else None,
                       title=f"{title}: {poses.shape[0]} predicted, {gt.shape[0]} true", path=paths[1])
+    if "anchors" not in pred["raw"]:  # a network without query refinement (the geometric baseline)
+        return paths[:2]
     tracked = track_queries(pred["raw"], pred["pred_poses"], pred["pred_valid"], sample,
                             pred_scores=pred.get("pred_scores"))
     plot_refinement(tracked, gt, title=f"{title}: refinement layer by layer (dashed: ground truth)", path=paths[2])

@@ -10,6 +10,8 @@ index ``i``, a dataset-unique frame id).
 """
 from __future__ import annotations
 
+import os
+
 from pathlib import Path
 from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
@@ -30,7 +32,8 @@ class SyntheticMultiViewDataset(Dataset):
 
     Args:
         rig: a packaged rig name (``panoptic``, ``shelf``, ``campus``), a calibration file, or a Rig.
-        cameras: names of the cameras to render, in order (the arrangement); None for all.
+        cameras: names of the cameras to render, in order, or an arrangement name ("CMU0") or YAML
+            file; None for all.
         arrangement: name of the arrangement, for ``meta`` (default: ``"all"`` or ``"custom"``).
         num_frames: dataset length. seed: dataset seed.
         input_size: network input (width, height) the images are rendered at.
@@ -59,6 +62,11 @@ class SyntheticMultiViewDataset(Dataset):
         if int(num_frames) < 1:
             raise ValueError(f"synthetic dataset: num_frames must be >= 1, got {num_frames}")
         self.rig = resolve_rig(rig, rig_image_size, space)
+        if isinstance(cameras, (str, os.PathLike)):  # an arrangement name or YAML file ("CMU0")
+            from ..arrangements import load_arrangement
+
+            named = load_arrangement(cameras)
+            cameras, arrangement = list(named.cameras), arrangement or named.name
         names = list(cameras) if cameras is not None else self.rig.camera_names
         if not names:
             raise CameraError(f"rig '{self.rig.name}': the arrangement names no camera")
