@@ -15,7 +15,7 @@ defaults:
   - data: synthetic_cpu
   - model: mvgformer
   - pretrain: heatmap
-  - trainer: cpu
+  - trainer: ddp_cpu          # 2 CPU processes (gloo), one thread each: twice the frames per second
   - callbacks: default
   - logger: default
   - paths: default

@@ -1,5 +1,6 @@
 """The LightningModules with a real Trainer on synthetic frames."""
 import lightning as L
+import numpy as np
 import pytest
 import torch
 from torch.utils.data import DataLoader
@@ -85,3 +86,47 @@ def test_backbone_pretraining_reduces_the_heatmap_loss():
     before = float(m._loss(batch))
     _trainer(max_steps=30).fit(m, DataLoader(ds, batch_size=2, collate_fn=collate_samples))
     assert float(m._loss(batch)) < 0.7 * before
+
+
+def test_foreground_weighted_heatmap_loss_matches_a_numpy_rederivation():
+    import numpy as np
+
+    ds = _frames(1)
+    batch = collate_samples([ds[0]])
+    m = BackbonePretrainModule(BACKBONE, foreground_weight=10.0).eval()
+    with torch.no_grad():
+        _, hm = m.backbone(batch["images"].flatten(0, 1), heatmaps=True)
+        got = float(m._loss(batch))
+    V, J, Hh, Wh = hm.shape
+    stride = batch["images"].shape[-1] / Wh
+    target = np.zeros((V, J, Hh, Wh))
+    ys, xs = np.mgrid[0:Hh, 0:Wh]
+    uv, vis = batch["poses_2d"][0].double().numpy(), batch["joints_2d_vis"][0].numpy()
+    for v, p, j in zip(*np.nonzero(vis & batch["person_valid"][0].numpy()[None, :, None])):
+        cx, cy = (uv[v, p, j] + 0.5) / stride - 0.5
+        target[v, j] = np.maximum(target[v, j], np.exp(-((xs - cx) ** 2 + (ys - cy) ** 2) / (2 * 2.0**2)))
+    want = float((((hm.double().numpy() - target) ** 2) * (1 + 10.0 * target)).mean() * 1000)
+    assert got == pytest.approx(want, rel=1e-4)
+    plain = BackbonePretrainModule(BACKBONE)
+    plain.backbone.load_state_dict(m.backbone.state_dict())
+    plain.eval()
+    with torch.no_grad():
+        assert float(plain._loss(batch)) == pytest.approx(float(((hm.double().numpy() - target) ** 2).mean() * 1000), rel=1e-4)
+
+
+def test_one_cycle_pretraining_schedule_warms_up_and_anneals():
+    m = BackbonePretrainModule(BACKBONE, lr=1e-2, schedule="onecycle", total_steps=20)
+    cfg = m.configure_optimizers()
+    opt, sched = cfg["optimizer"], cfg["lr_scheduler"]["scheduler"]
+    assert cfg["lr_scheduler"]["interval"] == "step"
+    lrs = []
+    for _ in range(20):
+        lrs.append(opt.param_groups[0]["lr"])
+        opt.step()
+        sched.step()
+    assert lrs[0] < 1e-3 and max(lrs) == pytest.approx(1e-2, rel=1e-3) and lrs[-1] < 1e-4
+    assert int(np.argmax(lrs)) == 1  # pct_start 0.1 of 20 steps
+    with pytest.raises(ValueError, match="onecycle"):
+        BackbonePretrainModule(BACKBONE, schedule="onecycle")
+    with pytest.raises(ValueError, match="schedule"):
+        BackbonePretrainModule(BACKBONE, schedule="cosine")

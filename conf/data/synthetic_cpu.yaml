@@ -12,7 +12,7 @@ defaults:
   - _self_
 
 train:
-  num_frames: 500
+  num_frames: 1600          # each seen once (trainer.max_epochs: 1): no frame is repeated
 
 shared:
   space:

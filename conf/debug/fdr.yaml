@@ -4,6 +4,9 @@
 # checkpoints are off (fast_dev_run), metrics.json is still written.
 #
 #   mvgformer-train debug=fdr
+defaults:
+  - override /trainer: cpu
+
 trainer:
   fast_dev_run: true
   enable_model_summary: false

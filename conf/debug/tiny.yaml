@@ -6,6 +6,7 @@
 #   mvgformer-train debug=tiny
 defaults:
   - override /data: synthetic_cpu
+  - override /trainer: cpu
 
 data:
   shared:

@@ -37,7 +37,7 @@ net:
   score_threshold: 0.1         # between-layer query filtering at evaluation
   filter_queries: true
   undistort_iterations: 5
-  offset_scale: 1.0
+  offset_scale: 10.0           # network pixels per unit of g_theta's offset (published 1; 10 learns faster)
 
 eval_sets: []                  # set by the task: the data config's evaluation sets
 
@@ -47,11 +47,11 @@ loss:
 
 assignment:
   method: knn                  # knn | hungarian
-  k: 5                         # W anchors per person (published 5)
+  k: 3                         # W anchors per person (published 5)
 
 optim:
   optimizer: adam              # adam | adamw
-  lr: 4.0e-4
+  lr: 1.0e-3                   # (published 4e-4)
   weight_decay: 0.0
   offset_lr_mult: 0.1          # sampling_offsets / reference_points
   milestones: [40]             # MultiStepLR, per epoch

@@ -10,6 +10,7 @@ net:
     depth: 50
     width: 64
     deconv_channels: [256, 256, 256]
+    lateral: false
   num_queries: 1024
   num_layers: 4
   d_model: 256
@@ -18,3 +19,10 @@ net:
   ffn_dim: 1024
   dropout: 0.1
   feature_levels: [0, 1, 2]
+  offset_scale: 1.0
+
+assignment:
+  k: 5
+
+optim:
+  lr: 4.0e-4

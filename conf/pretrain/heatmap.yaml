@@ -5,9 +5,13 @@
 enabled: true
 cache: true              # reuse / write the cache; false: pre-train into the run directory
 weights: null            # a backbone state dict to load instead (e.g. published PoseResNet-50 weights)
-lr: 1.0e-3
+lr: 5.0e-3               # the peak rate of the one-cycle schedule
+schedule: onecycle       # onecycle | constant
+foreground_weight: 0.0   # > 0 weights squared errors by 1 + w * target (10 localises sooner but gives
+                         # uncalibrated heatmaps with many false peaks: bad for model=baseline)
 sigma: 2.0               # heatmap Gaussian std, heatmap pixels
-max_steps: 400
+max_steps: 1800
+num_frames: 5000         # fresh frames of the training dataset (null: its own num_frames)
 batch_size: 2
 seed: 0
 num_workers: 0

@@ -189,15 +189,32 @@ class BackbonePretrainModule(L.LightningModule):
 
     Args:
         backbone: the PoseResNet config (a dict with ``_target_``).
-        lr: Adam learning rate. sigma: heatmap Gaussian std in heatmap pixels.
+        lr: Adam learning rate (the peak rate with ``schedule="onecycle"``).
+        sigma: heatmap Gaussian std in heatmap pixels.
+        schedule: ``constant`` or ``onecycle`` (warm-up over ``pct_start`` of ``total_steps``,
+            then cosine annealing; needs ``total_steps``).
+        foreground_weight: the squared error of a pixel is weighted by ``1 + foreground_weight *
+            target`` (0: the plain MSE); a larger weight on the Gaussian peaks localises joints
+            sooner when training from scratch.
     """
 
-    def __init__(self, backbone: Dict[str, Any], lr: float = 1e-3, sigma: float = 2.0):
+    SCHEDULES = ("constant", "onecycle")
+
+    def __init__(self, backbone: Dict[str, Any], lr: float = 1e-3, sigma: float = 2.0, schedule: str = "constant",
+                 total_steps: Optional[int] = None, pct_start: float = 0.1, foreground_weight: float = 0.0):
         super().__init__()
+        if schedule not in self.SCHEDULES:
+            raise ValueError(f"pretrain schedule must be one of {self.SCHEDULES}, got '{schedule}'")
+        if schedule == "onecycle" and not total_steps:
+            raise ValueError("pretrain schedule 'onecycle' needs total_steps (pretrain.max_steps)")
         backbone = _plain(backbone)
-        self.save_hyperparameters({"backbone": backbone, "lr": lr, "sigma": sigma})
+        self.save_hyperparameters({"backbone": backbone, "lr": lr, "sigma": sigma, "schedule": schedule,
+                                   "total_steps": total_steps, "pct_start": pct_start,
+                                   "foreground_weight": foreground_weight})
         self.backbone: PoseResNet = instantiate({**backbone, "frozen": False}, _convert_="all")
         self.lr, self.sigma = lr, sigma
+        self.schedule, self.total_steps, self.pct_start = schedule, total_steps, pct_start
+        self.foreground_weight = float(foreground_weight)
 
     def _loss(self, batch: Dict[str, Tensor]) -> Tensor:
         images = batch["images"].flatten(0, 1)  # (B * V, 3, H, W)
@@ -206,7 +223,9 @@ class BackbonePretrainModule(L.LightningModule):
         joints = batch["poses_2d"].flatten(0, 1)  # (B * V, P, J, 2)
         vis = batch["joints_2d_vis"].flatten(0, 1) & batch["person_valid"].repeat_interleave(batch["images"].shape[1], 0)[..., None]
         target = gaussian_heatmaps(joints, vis, hm.shape[-2:], stride, self.sigma)
-        return F.mse_loss(hm, target) * 1000.0
+        if self.foreground_weight == 0.0:
+            return F.mse_loss(hm, target) * 1000.0
+        return ((hm - target) ** 2 * (1.0 + self.foreground_weight * target)).mean() * 1000.0
 
     def training_step(self, batch: Dict[str, Tensor], batch_idx: int) -> Tensor:
         loss = self._loss(batch)
@@ -217,4 +236,9 @@ class BackbonePretrainModule(L.LightningModule):
         self.log("pretrain/val_loss", self._loss(batch), batch_size=batch["images"].shape[0], add_dataloader_idx=False)
 
     def configure_optimizers(self):
-        return torch.optim.Adam(self.backbone.parameters(), lr=self.lr)
+        opt = torch.optim.Adam(self.backbone.parameters(), lr=self.lr)
+        if self.schedule == "constant":
+            return opt
+        sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=self.lr, total_steps=int(self.total_steps),
+                                                    pct_start=self.pct_start)
+        return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}

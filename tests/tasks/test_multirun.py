@@ -41,3 +41,6 @@ def test_a_sweep_writes_a_summary_and_survives_a_failing_job(tmp_path):
     assert header[2:] == ["0: share_layers=False", "2: share_layers=True"]
     assert (out / "comparison.png").stat().st_size > 1000 and "| CMU0 | ap25 |" in (out / "comparison.md").read_text()
     assert len([k for k in flat if k.endswith("/test/CMU0/ap25")]) == 2
+    # the in_domain suite has one of views_chart_sets (CMU0, 5 cameras): one point per line
+    assert sorted(p.name for p in out.glob("comparison_views_*.png")) == [
+        "comparison_views_ap150.png", "comparison_views_ap25.png", "comparison_views_mpjpe.png"]

@@ -69,3 +69,30 @@ def test_single_runs_are_left_alone(tmp_path):
                                                            "sweep": {"dir": str(tmp_path)}}}),
                               SimpleNamespace(status=SimpleNamespace(name="COMPLETED"), _return_value=1.0))
     assert not (tmp_path / "summary.csv").exists()
+
+
+def test_views_chart_plots_each_checkpoint_against_the_number_of_cameras(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    from mvgformer.tasks import compare
+
+    results = {"a": {"test/CMU0ex3/ap25": 0.1, "test/CMU0/ap25": 0.5, "test/CMU0ex7/ap25": 0.7},
+               "b": {"test/CMU0ex3/ap25": 0.2, "test/CMU0/ap25": 0.3}}
+    seen = {}
+    real_plot = plt.Axes.plot
+
+    def spy(ax, x, y, **kw):
+        seen[kw["label"]] = (list(x), list(y))
+        return real_plot(ax, x, y, **kw)
+
+    plt.Axes.plot = spy
+    try:
+        path = compare.views_chart(results, [("CMU0", 5), ("CMU0ex7", 7), ("CMU0ex3", 3)], "ap25", tmp_path / "v.png")
+    finally:
+        plt.Axes.plot = real_plot
+    assert path.stat().st_size > 1000
+    assert seen["a"] == ([3, 5, 7], [0.1, 0.5, 0.7])
+    assert seen["b"][0] == [3, 5, 7] and seen["b"][1][:2] == [0.2, 0.3] and seen["b"][1][2] != seen["b"][1][2]  # NaN

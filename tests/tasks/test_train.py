@@ -80,3 +80,22 @@ def test_no_pretraining_and_no_test(tmp_path):
     assert not any(k.startswith("test/") for k in metrics) and metrics["time/pretrain_s"] < 1.0
     assert not math.isnan(metrics["objective"])
     assert not (tmp_path / "cache").exists()
+
+
+def test_pretraining_takes_its_own_number_of_fresh_frames(tmp_path):
+    import pytest
+
+    from mvgformer.tasks.pretrain import cache_key, pretrain_dataset
+
+    cfg = compose_cfg("train", [], tmp_path)
+    assert cfg.data.train.num_frames == 1200  # the decoder's frames
+    assert pretrain_dataset(cfg.pretrain)["num_frames"] == cfg.pretrain.num_frames == 5000
+    assert cfg.data.train.num_frames == 1200  # untouched
+    cfg2 = compose_cfg("train", ["pretrain.num_frames=null"], tmp_path)
+    assert pretrain_dataset(cfg2.pretrain)["num_frames"] == 1200
+    from mvgformer.tasks.common import plain
+
+    assert cache_key(plain(cfg.model.net.backbone), plain(cfg.pretrain))[0] != \
+        cache_key(plain(cfg2.model.net.backbone), plain(cfg2.pretrain))[0]
+    with pytest.raises(ValueError, match="num_frames"):
+        pretrain_dataset({"num_frames": 10, "data": {"train": {"_target_": "x.Real"}}})

@@ -31,7 +31,7 @@ class GeometricBaseline(nn.Module):
         backbone: the PoseResNet (or its config); its heatmap head gives the 2D joints.
         num_joints: J (the Panoptic 15-joint convention).
         peak_threshold: minimum heatmap value of a 2D candidate. max_peaks: candidates per view
-            and joint type.
+            and joint type. peak_window: their non-maximum suppression window (heatmap pixels).
         max_reprojection_px: the association gate, in pixels of a 320-pixel-wide input (scaled
             with the network input width).
         min_views: views that must agree on a 3D joint.
@@ -45,6 +45,7 @@ class GeometricBaseline(nn.Module):
         num_joints: int = 15,
         peak_threshold: float = 0.2,
         max_peaks: int = 8,
+        peak_window: int = 3,
         max_reprojection_px: float = 8.0,
         min_views: int = 2,
         bone_slack: float = 1.6,
@@ -57,7 +58,7 @@ class GeometricBaseline(nn.Module):
         if num_joints != len(PANOPTIC15.joints):
             raise ValueError(f"the geometric baseline groups the {len(PANOPTIC15.joints)} Panoptic joints; got num_joints={num_joints}")
         self.num_joints = num_joints
-        self.peak_threshold, self.max_peaks = peak_threshold, max_peaks
+        self.peak_threshold, self.max_peaks, self.peak_window = peak_threshold, max_peaks, peak_window
         self.max_reprojection_px, self.min_views = max_reprojection_px, min_views
         self.bone_slack, self.min_joints = bone_slack, min_joints
         self.undistort_iterations = undistort_iterations
@@ -86,7 +87,7 @@ class GeometricBaseline(nn.Module):
         B, V, _, H, W = images.shape
         hm = heatmaps.flatten(0, 1)  # (B*V, J, H_h, W_h)
         stride = W / hm.shape[-1]
-        uv, sc, vd = heatmap_peaks(hm, stride, self.peak_threshold, self.max_peaks)
+        uv, sc, vd = heatmap_peaks(hm, stride, self.peak_threshold, self.max_peaks, self.peak_window)
         M = uv.shape[2]
         uv = uv.view(B, V, self.num_joints, M, 2)
         sc, vd = sc.view(B, V, self.num_joints, M), vd.view(B, V, self.num_joints, M)

@@ -9,11 +9,12 @@ from torch import Tensor
 
 
 @torch.no_grad()
-def heatmap_peaks(heatmaps: Tensor, stride: float, threshold: float = 0.2, max_peaks: int = 8) -> Tuple[Tensor, Tensor, Tensor]:
+def heatmap_peaks(heatmaps: Tensor, stride: float, threshold: float = 0.2, max_peaks: int = 8,
+                  window: int = 3) -> Tuple[Tensor, Tensor, Tensor]:
     """The strongest local maxima of every heatmap, in network-input pixels.
 
-    A pixel is a peak when it is the maximum of its 3 x 3 neighbourhood and exceeds
-    ``threshold``. Its position is refined per axis by a parabola through the log heatmap (exact
+    A pixel is a peak when it is the maximum of its ``window`` x ``window`` neighbourhood (odd)
+    and exceeds ``threshold``. Its position is refined per axis by a parabola through the log heatmap (exact
     for a Gaussian peak), clamped to half a heatmap pixel.
 
     Args:
@@ -21,12 +22,15 @@ def heatmap_peaks(heatmaps: Tensor, stride: float, threshold: float = 0.2, max_p
         stride: input pixels per heatmap pixel.
         threshold: minimum heatmap value of a peak.
         max_peaks: M, peaks kept per heatmap (the strongest).
+        window: the non-maximum suppression window, heatmap pixels (odd).
     Returns:
         uv (N, J, M, 2) network-input pixels; score (N, J, M) heatmap values; valid (N, J, M) bool.
     """
     N, J, H, W = heatmaps.shape
     hm = heatmaps.float()
-    is_max = hm == F.max_pool2d(hm, 3, stride=1, padding=1)
+    if window < 1 or window % 2 == 0:
+        raise ValueError(f"heatmap_peaks: window must be odd and >= 1, got {window}")
+    is_max = hm == F.max_pool2d(hm, window, stride=1, padding=window // 2)
     # a plateau (equal neighbours) gives one peak: drop maxima equal to their left or upper neighbour
     is_max[..., :, 1:] &= hm[..., :, 1:] != hm[..., :, :-1]
     is_max[..., 1:, :] &= hm[..., 1:, :] != hm[..., :-1, :]

@@ -4,7 +4,9 @@ A Hydra app on ``conf/compare.yaml``. Checkpoints are ``ckpts=[...]`` paths and 
 ``<job>/checkpoints/best.ckpt`` of a multirun directory (``multirun=DIR``), labelled by the
 job's overrides. Each is evaluated like ``mvgformer-eval``; the outputs are
 ``comparison.md`` / ``comparison.csv`` (rows: set x metric, one column per checkpoint),
-``comparison.png`` (a bar chart of ``chart_metric`` per set) and ``metrics.json``
+``comparison.png`` (a bar chart of ``chart_metric`` per set), ``comparison_views_<metric>.png``
+(each of ``views_chart_metrics`` against the number of cameras of ``views_chart_sets``) and
+``metrics.json``
 (``<label>/test/<set>/<metric>``).
 
     mvgformer-compare ckpts=[runA/checkpoints/best.ckpt,runB/checkpoints/best.ckpt]
@@ -127,6 +129,36 @@ def bar_chart(results: Mapping[str, Mapping[str, float]], sets: Sequence[str], m
     return path
 
 
+def views_chart(results: Mapping[str, Mapping[str, float]], set_views: Sequence[Tuple[str, int]], metric: str,
+                path: Path, title: str = "") -> Path:
+    """``metric`` against the number of cameras: one line per checkpoint over the given
+    (set, number of views) pairs, e.g. CMU0ex3 ... CMU0ex7 of the generalization suite."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    pairs = sorted(set_views, key=lambda sv: sv[1])
+    views = [v for _, v in pairs]
+    fig, ax = plt.subplots(figsize=(5.0, 3.6), dpi=110)
+    for label, m in results.items():
+        values = [m.get(f"test/{s}/{metric}") for s, _ in pairs]
+        ax.plot(views, [np.nan if v is None else v for v in values], marker="o", label=label[:40])
+    ax.set_xticks(views)
+    ax.set_xlabel("number of cameras")
+    ax.set_ylabel(metric)
+    if metric.startswith(("ap", "recall", "pcp", "map")):
+        ax.set_ylim(0, 1)
+    ax.set_title(title or f"{metric} against the number of cameras", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 def run(cfg: DictConfig) -> Dict[str, float]:
     """The Hydra task: evaluate every checkpoint, write the side-by-side table and the chart."""
     out = output_dir(cfg)
@@ -146,6 +178,16 @@ def run(cfg: DictConfig) -> Dict[str, float]:
             f"Checkpoints:\n{legend}\n")
     (out / "comparison.md").write_text(text)
     bar_chart(results, sets, str(cfg.chart_metric), out / "comparison.png")
+    view_sets = [str(v) for v in (cfg.get("views_chart_sets") or []) if str(v) in sets]
+    if view_sets:  # the metric against the number of cameras of these sets
+        from .eval import _num_views
+
+        specs = cfg.suite.sets
+        pairs = [(name, _num_views(plain(specs[name]))) for name in view_sets]
+        pairs = [(name, v) for name, v in pairs if v is not None]
+        for metric in plain(cfg.get("views_chart_metrics")) or [str(cfg.chart_metric)]:
+            if pairs:
+                views_chart(results, pairs, str(metric), out / f"comparison_views_{metric}.png")
     flat = {f"{label}/{k}": v for label, m in results.items() for k, v in m.items()}
     write_json(out / "metrics.json", flat)
     echo(text)

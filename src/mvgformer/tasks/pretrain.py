@@ -102,6 +102,21 @@ def ensure_backbone(cfg: DictConfig, output_dir: Path) -> Optional[Path]:
     return path
 
 
+def pretrain_dataset(pre: Mapping[str, Any]) -> Dict[str, Any]:
+    """The dataset config the backbone learns from: ``pretrain.data.train`` with
+    ``pretrain.num_frames`` (when set) replacing its ``num_frames``."""
+    data = pre.get("data") or {}
+    if data.get("train") is None:
+        raise ValueError("pretrain.data.train: no dataset to pre-train the backbone on (set pretrain=none to skip)")
+    train = dict(plain(data["train"]))
+    if pre.get("num_frames"):  # more (fresh) frames than the decoder's training set
+        if "num_frames" not in train:
+            raise ValueError(f"pretrain.num_frames: the dataset {train.get('_target_')} has no num_frames "
+                             f"(set pretrain.num_frames=null)")
+        train["num_frames"] = int(pre["num_frames"])
+    return train
+
+
 def pretrain_backbone(backbone: Mapping[str, Any], pre: DictConfig, output_dir: Path) -> Dict[str, Any]:
     """Train the backbone on 2D heatmaps; returns ``state_dict``, ``loss``, ``steps``, ``time_s``."""
     import lightning as L
@@ -115,11 +130,14 @@ def pretrain_backbone(backbone: Mapping[str, Any], pre: DictConfig, output_dir: 
         raise ValueError("pretrain.data.train: no dataset to pre-train the backbone on (set pretrain=none to skip)")
     tic = time.perf_counter()
     L.seed_everything(int(pre.get("seed", 0)), workers=True, verbose=False)  # the caller re-seeds afterwards
+    train = pretrain_dataset(pre)
     datamodule = MultiViewDataModule(
-        train=data.train, shared=plain(data.get("shared")), batch_size=int(pre.batch_size),
+        train=train, shared=plain(data.get("shared")), batch_size=int(pre.batch_size),
         num_workers=pre.get("num_workers", 0), max_people=data.get("max_people"), drop_last=True,
     )
-    module = BackbonePretrainModule(backbone=dict(backbone), lr=float(pre.lr), sigma=float(pre.sigma))
+    module = BackbonePretrainModule(backbone=dict(backbone), lr=float(pre.lr), sigma=float(pre.sigma),
+                                    schedule=str(pre.get("schedule", "constant")), total_steps=int(pre.max_steps),
+                                    foreground_weight=float(pre.get("foreground_weight", 0.0)))
     trainer = L.Trainer(
         max_steps=int(pre.max_steps), max_epochs=-1, accelerator=str(pre.get("accelerator", "auto")), devices=1,
         precision=pre.get("precision", "32-true"), logger=CSVLogger(str(output_dir), name="pretrain"),
