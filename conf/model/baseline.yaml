@@ -16,7 +16,7 @@ net:
   # backbone: conf/model/backbone/pose_resnet_cpu.yaml, as in conf/model/mvgformer.yaml, so
   # both share one cached pre-training
   num_joints: 15
-  peak_threshold: 0.2          # minimum heatmap value of a 2D candidate
+  peak_threshold: 0.3          # minimum heatmap value of a 2D candidate
   max_peaks: 8                 # candidates per view and joint type
   max_reprojection_px: 8.0     # association gate, pixels of a 320-wide input (scaled with the input)
   min_views: 2                 # views that must agree on a 3D joint

@@ -29,3 +29,10 @@ def test_zero_lateral_equals_the_plain_network_and_nonzero_changes_it():
     torch.testing.assert_close(hm, ref_hm)
     for a, b in zip(feats, ref_feats):
         torch.testing.assert_close(a, b)
+
+
+def test_lateral_handles_sizes_that_are_not_multiples_of_32():
+    lat = PoseResNet(18, width=8, deconv_channels=(16, 16, 16), lateral=True).eval()
+    feats, hm = lat(torch.randn(1, 3, 72, 128), heatmaps=True)
+    assert [tuple(f.shape[-2:]) for f in feats] == [(18, 32), (9, 16), (5, 8)]  # ceil(72 / s), 128 / s
+    assert hm.shape[-2:] == (18, 32)

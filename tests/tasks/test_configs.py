@@ -38,7 +38,8 @@ def _instantiate_train_parts(cfg):
 
 def test_the_default_train_config_is_the_cpu_main_job(tmp_path):
     cfg = compose_cfg("train", [], tmp_path / "run")
-    assert cfg.trainer.accelerator == "cpu" and cfg.trainer.devices == 1
+    assert cfg.trainer.accelerator == "cpu" and cfg.trainer.devices == 2  # 2 CPU processes (gloo)
+    assert cfg.trainer.strategy.process_group_backend == "gloo"
     assert cfg.data.train._target_.endswith("SyntheticMultiViewDataset") and cfg.data.train.cameras == "CMU0"
     assert cfg.val_set == "CMU0" and cfg.monitor == "val/CMU0/ap25" and cfg.optimized_metric == "val/CMU0/ap25"
     assert cfg.callbacks.model_checkpoint.monitor == "val/CMU0/ap25"

@@ -35,7 +35,7 @@ def test_a_run_killed_mid_epoch_resumes_to_the_same_end(tmp_path):
     for key in ("test/CMU0/ap25", "test/CMU0/ap100", "test/CMU0/recall500"):
         assert metrics[key] == pytest.approx(reference[key], abs=0.15), key
     assert metrics["test/CMU0/mpjpe"] == pytest.approx(reference["test/CMU0/mpjpe"], rel=0.1)
-    assert metrics["train/loss"] == pytest.approx(reference["train/loss"], rel=0.02)
+    assert metrics["train/loss"] == pytest.approx(reference["train/loss"], rel=0.15)  # one step's loss (dropout)
     final = torch.load(run / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True)
     ref = torch.load(tmp_path / "reference" / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True)
     assert final["global_step"] == ref["global_step"] == 12

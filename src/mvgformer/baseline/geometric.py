@@ -43,7 +43,7 @@ class GeometricBaseline(nn.Module):
         self,
         backbone: Union[nn.Module, Mapping[str, Any]],
         num_joints: int = 15,
-        peak_threshold: float = 0.2,
+        peak_threshold: float = 0.3,
         max_peaks: int = 8,
         peak_window: int = 3,
         max_reprojection_px: float = 8.0,

@@ -179,7 +179,10 @@ class PoseResNet(nn.Module):
         for i in range(0, len(self.deconv_layers), 3):
             x = self.deconv_layers[i](x)
             if self.lateral_layers is not None:
-                x = x + self.lateral_layers[i // 3](skips[i // 3])
+                skip = skips[i // 3]
+                # an input size that is not a multiple of 32 leaves the upsampled map one pixel
+                # larger than the skip (2 * ceil(n / 2) > n): crop it to the skip's size
+                x = x[..., : skip.shape[-2], : skip.shape[-1]] + self.lateral_layers[i // 3](skip)
             feats.append(x)
             x = self.deconv_layers[i + 2](self.deconv_layers[i + 1](x))
         hm = self.final_layer(x) if heatmaps else None

@@ -1,0 +1,88 @@
+"""Markdown tables for docs/results.md from the outputs of benchmarks/study.sh.
+
+Reads ``<study>/compare/metrics.json`` (mvgformer-compare of the three methods on the
+generalization suite) and the two sweeps' ``summary.csv``, and prints the tables with the
+paper's numbers (mvgformer-reference.md) beside ours.
+
+    python benchmarks/results_tables.py outputs/study
+"""
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence
+
+METHODS = ["MVGFormer", "learned_geometry", "geometric_baseline"]
+# the paper's MVGFormer (Panoptic; Shelf / Campus without finetuning)
+PAPER_AP25 = {"CMU0": 92.3, "CMU0ex3": 44.6, "CMU0ex4": 83.6, "CMU0ex6": 94.7, "CMU0ex7": 95.1,
+              "CMU1": 86.8, "CMU2": 67.9, "CMU3": 52.5, "CMU4": 91.5}
+PAPER_MAP = {"CMU0ex3": 83.4, "CMU0ex4": 96.0, "CMU0ex6": 98.5, "CMU0ex7": 98.6,
+             "CMU1": 96.1, "CMU2": 90.3, "CMU3": 78.8, "CMU4": 97.2}
+PAPER_PCP = {"shelf": 87.9, "campus": 58.1}
+PAPER_QUERIES = {128: 77.9, 256: 86.8, 512: 90.7, 1024: 92.3, 1280: 92.0}
+PAPER_LAYERS = {1: 5.2, 2: 79.2, 3: 88.6, 4: 92.3, 5: 91.0}
+VIEWS = {"CMU0ex3": 3, "CMU0ex4": 4, "CMU0": 5, "CMU0ex6": 6, "CMU0ex7": 7, "CMU1": 5, "CMU2": 5, "CMU3": 5,
+         "CMU4": 5, "shelf": 5, "campus": 3}
+
+
+def fmt(v: Optional[float], pct: bool = True) -> str:
+    if v is None or v != v:
+        return "-"
+    return f"{100 * v:.1f}" if pct else f"{v:.0f}"
+
+
+def table(header: Sequence[str], rows: List[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def method_table(m: Dict[str, float], sets: Sequence[str], metrics: Sequence[str], paper: Dict[str, Dict[str, float]]) -> str:
+    header = ["set", "views"]
+    for meth in METHODS:
+        header += [f"{meth} {x}" for x in metrics]
+    header += [f"paper MVGFormer {k}" for k in paper]
+    rows = []
+    for s in sets:
+        row = [s, str(VIEWS.get(s, ""))]
+        for meth in METHODS:
+            for x in metrics:
+                row.append(fmt(m.get(f"{meth}/test/{s}/{x}"), pct=x != "mpjpe"))
+        row += [str(p.get(s, "-")) for p in paper.values()]
+        rows.append(row)
+    return table(header, rows)
+
+
+def sweep_table(path: Path, key: str, paper: Dict[int, float]) -> str:
+    rows = list(csv.DictReader(path.open()))
+    out = []
+    for r in sorted(rows, key=lambda r: int(r[key])):
+        def g(name):
+            return float(r[name]) if r.get(name) not in (None, "") else None
+        out.append([r[key], r.get("status", ""), fmt(g("test/CMU0/ap25")), fmt(g("test/CMU0/ap100")),
+                    fmt(g("test/CMU0/ap150")), fmt(g("test/CMU0/mpjpe"), pct=False), fmt(g("test/CMU0/recall500")),
+                    str(paper.get(int(r[key]), "-"))])
+    return table([key.split(".")[-1], "status", "AP25", "AP100", "AP150", "MPJPE mm", "Recall@500", "paper AP25"], out)
+
+
+def main(study: Path) -> None:
+    m = json.loads((study / "compare" / "metrics.json").read_text())
+    print("### In domain (CMU0) and number of views\n")
+    print(method_table(m, ["CMU0ex3", "CMU0ex4", "CMU0", "CMU0ex6", "CMU0ex7"], ["ap25", "ap150", "mpjpe"],
+                       {"AP25": PAPER_AP25, "mAP": PAPER_MAP}))
+    print("\n### Camera arrangements\n")
+    print(method_table(m, ["CMU0", "CMU1", "CMU2", "CMU3", "CMU4"], ["ap25", "ap150", "mpjpe"],
+                       {"AP25": PAPER_AP25, "mAP": PAPER_MAP}))
+    print("\n### Other rigs (Shelf, Campus)\n")
+    print(method_table(m, ["shelf", "campus"], ["pcp", "ap150", "mpjpe"], {"PCP": PAPER_PCP}))
+    for name, key, paper in (("queries", "model.net.num_queries", PAPER_QUERIES), ("layers", "model.net.num_layers", PAPER_LAYERS)):
+        path = study / f"sweep_{name}" / "summary.csv"
+        if path.is_file():
+            print(f"\n### Sweep: {name}\n")
+            print(sweep_table(path, key, paper))
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1] if len(sys.argv) > 1 else "outputs/study"))
