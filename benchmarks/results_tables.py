@@ -55,16 +55,29 @@ def method_table(m: Dict[str, float], sets: Sequence[str], metrics: Sequence[str
     return table(header, rows)
 
 
+SPACE_M2 = 3.6 * 3.6  # our query grid's area (the paper's: 8 x 8 m)
+
+
 def sweep_table(path: Path, key: str, paper: Dict[int, float]) -> str:
     rows = list(csv.DictReader(path.open()))
+    queries = key.endswith("num_queries")
     out = []
     for r in sorted(rows, key=lambda r: int(r[key])):
         def g(name):
             return float(r[name]) if r.get(name) not in (None, "") else None
-        out.append([r[key], r.get("status", ""), fmt(g("test/CMU0/ap25")), fmt(g("test/CMU0/ap100")),
-                    fmt(g("test/CMU0/ap150")), fmt(g("test/CMU0/mpjpe"), pct=False), fmt(g("test/CMU0/recall500")),
-                    str(paper.get(int(r[key]), "-"))])
-    return table([key.split(".")[-1], "status", "AP25", "AP100", "AP150", "MPJPE mm", "Recall@500", "paper AP25"], out)
+        row = [r[key]] + ([f"{int(r[key]) / SPACE_M2:.1f}"] if queries else [])
+        row += [r.get("status", ""), fmt(g("test/CMU0/ap25")), fmt(g("test/CMU0/ap100")),
+                fmt(g("test/CMU0/ap150")), fmt(g("test/CMU0/mpjpe"), pct=False), fmt(g("test/CMU0/recall500"))]
+        if not queries:
+            row.append(str(paper.get(int(r[key]), "-")))
+        out.append(row)
+    header = [key.split(".")[-1]] + (["per m2"] if queries else [])
+    header += ["status", "AP25", "AP100", "AP150", "MPJPE mm", "Recall@500"] + ([] if queries else ["paper AP25"])
+    text = table(header, out)
+    if queries:
+        text += "\n\nPaper (8 x 8 m grid): " + ", ".join(
+            f"{q} queries ({q / 64:.0f} per m2) AP25 {ap}" for q, ap in paper.items())
+    return text
 
 
 def main(study: Path) -> None:

@@ -83,7 +83,10 @@ def ensure_backbone(cfg: DictConfig, output_dir: Path) -> Optional[Path]:
     if not pre.get("enabled", False):
         return None
     backbone = plain(cfg.model.net.backbone)
-    key, keyed = cache_key(backbone, plain(pre))
+    keyed_pre = plain(pre)
+    if (keyed_pre.get("data") or {}).get("train") is not None:  # the frames actually used
+        keyed_pre["data"]["train"] = pretrain_dataset(pre)
+    key, keyed = cache_key(backbone, keyed_pre)
     if pre.get("cache", True):
         path = Path(str(cfg.paths.cache_dir)).expanduser() / "backbones" / f"{key}.pt"
         if path.is_file():
