@@ -30,6 +30,7 @@ timed compare "$BIN/mvgformer-compare" \
   "ckpts=[$MAIN/checkpoints/best.ckpt,$OUT/learned_geometry/checkpoints/best.ckpt,$OUT/baseline/checkpoints/best.ckpt]" \
   "labels=[MVGFormer,learned_geometry,geometric_baseline]" suite=generalization "sources.frames=$FRAMES" \
   "table_metrics=[ap25,ap50,ap100,ap150,map,mpjpe,recall500,pcp]" "hydra.run.dir=$OUT/compare"
+timed suite "$BIN/mvgformer-suite" "ckpt=$MAIN/checkpoints/best.ckpt" "sources.frames=$FRAMES" "hydra.run.dir=$OUT/suite_mvgformer"
 OMP_NUM_THREADS=1 timed sweep_queries "$BIN/mvgformer-train" sweep=queries experiment=cpu_sweep \
   "model.net.num_queries=16,36,64,144,256" "hydra.sweep.dir=$OUT/sweep_queries"
 OMP_NUM_THREADS=1 timed sweep_layers "$BIN/mvgformer-train" sweep=layers experiment=cpu_sweep "hydra.sweep.dir=$OUT/sweep_layers"
