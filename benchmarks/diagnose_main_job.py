@@ -44,7 +44,7 @@ def main() -> None:
                                    scene={"max_people": 5}, space=space)
     bb = module.net.backbone
     e_vis, e_occ, oracle = [], [], []
-    layers = len(module.net.layers) if not module.net.share_layers else module.net.N
+    layers = module.net.N
     pair_err = [[] for _ in range(layers)]
     best_err = [[] for _ in range(layers)]
     with torch.no_grad():

@@ -101,35 +101,23 @@ def test_pretraining_takes_its_own_number_of_fresh_frames(tmp_path):
         pretrain_dataset({"num_frames": 10, "data": {"train": {"_target_": "x.Real"}}})
 
 
-def test_the_sweeps_reuse_the_main_jobs_cached_backbone(tmp_path):
+def test_the_sweeps_reuse_the_main_jobs_cached_backbone(tmp_path, monkeypatch):
     """experiment=cpu_sweep trains the decoder on fewer frames, but pre-trains on the same 5000:
     the cache key hashes the frames actually used, so the main job's backbone is reused."""
-    from mvgformer.tasks.pretrain import ensure_backbone
-
-    seen = []
     import mvgformer.tasks.pretrain as pretrain_mod
+    from mvgformer.model import PoseResNet
 
-    real = pretrain_mod.pretrain_backbone
-    for overrides in ([], ["experiment=cpu_sweep"], ["model=baseline"]):
-        cfg = compose_cfg("train", overrides + ["paths.cache_dir=" + str(tmp_path / "cache")], tmp_path / "run")
-        pretrain_mod.pretrain_backbone = lambda *a, **k: (_ for _ in ()).throw(RuntimeError("miss"))
-        try:
-            seen.append(ensure_backbone(cfg, tmp_path / "run"))
-        except RuntimeError:
-            seen.append(None)
-        finally:
-            pretrain_mod.pretrain_backbone = real
-        if seen[-1] is None and not overrides:  # plant the main job's entry
-            from mvgformer.tasks.common import plain
-            from mvgformer.tasks.pretrain import cache_key, pretrain_dataset
+    cache = ["paths.cache_dir=" + str(tmp_path / "cache")]
+    cfg = compose_cfg("train", cache, tmp_path / "run")
+    backbone = {k: v for k, v in cfg.model.net.backbone.items() if k != "_target_"}
+    fake = {"state_dict": PoseResNet(**backbone).state_dict(), "loss": 0.0, "steps": 0, "time_s": 0.0}
+    monkeypatch.setattr(pretrain_mod, "pretrain_backbone", lambda *a, **k: dict(fake))  # the main job pre-trains
+    main_job = pretrain_mod.ensure_backbone(cfg, tmp_path / "run")
 
-            pre = plain(cfg.pretrain)
-            pre["data"]["train"] = pretrain_dataset(cfg.pretrain)
-            key = cache_key(plain(cfg.model.net.backbone), pre)[0]
-            from mvgformer.model import PoseResNet
+    def miss(*a, **k):
+        raise AssertionError("pre-trained again instead of reusing the main job's backbone")
 
-            bb = PoseResNet(**{k: v for k, v in plain(cfg.model.net.backbone).items() if k != "_target_"})
-            (tmp_path / "cache" / "backbones").mkdir(parents=True)
-            torch.save({"state_dict": bb.state_dict()}, tmp_path / "cache" / "backbones" / f"{key}.pt")
-            seen[-1] = ensure_backbone(cfg, tmp_path / "run")
-    assert seen[0] is not None and seen[1] == seen[0] and seen[2] == seen[0]
+    monkeypatch.setattr(pretrain_mod, "pretrain_backbone", miss)
+    for overrides in (["experiment=cpu_sweep"], ["model=baseline"]):
+        other = compose_cfg("train", overrides + cache, tmp_path / "run")
+        assert pretrain_mod.ensure_backbone(other, tmp_path / "run") == main_job

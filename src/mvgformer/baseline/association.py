@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Dict, Tuple
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -26,10 +27,6 @@ class JointPoints:
     score: Tensor  # (J, K) mean score of the supporting 2D candidates
     views: Tensor  # (J, K) number of supporting views
     valid: Tensor  # (J, K) bool
-
-
-def _one_sample(cams: Dict[str, Tensor], b: int) -> Dict[str, Tensor]:
-    return {k: v[b : b + 1] for k, v in cams.items()}
 
 
 @torch.no_grad()
@@ -87,44 +84,50 @@ def associate(
     own = support[ha_v, hid] & support[hb_v, hid]  # (H, J)
     support = support & own[None]
 
-    found, found_s, found_v = [], [], []
-    for j in range(J):  # greedy acceptance per joint type
-        sup_j, near_j = support[:, :, j], nearest[:, :, j]  # (V, H)
+    # greedy acceptance per joint type (numpy: a scalar loop over the supported hypotheses)
+    support_np, nearest_np = support.numpy(), nearest.numpy()  # (V, H, J)
+    score_np = score.numpy()  # (V, J, M)
+    ha_v_np, hb_v_np, ha_m_np, hb_m_np = ha_v.numpy(), hb_v.numpy(), ha_m.numpy(), hb_m.numpy()
+    accepted = []  # (joint, views, candidates) of every accepted point
+    for j in range(J):
+        sup_j, near_j = support_np[:, :, j], nearest_np[:, :, j]  # (V, H)
         count = sup_j.sum(0)  # (H,)
-        cand_score = (torch.where(sup_j, score[:, j].gather(1, near_j), torch.zeros_like(dmin[:, :, j]))).sum(0)
-        order = torch.argsort(count.float() * 1e3 + cand_score, descending=True)
-        used = torch.zeros(V, M, dtype=torch.bool)
-        pts_j, s_j, v_j = [], [], []
-        for h in order.tolist():
+        cand_score = np.where(sup_j, np.take_along_axis(score_np[:, j], near_j, axis=1), 0.0).sum(0)
+        used = np.zeros((V, M), dtype=bool)
+        for h in np.argsort(-(count * 1e3 + cand_score), kind="stable"):
             if count[h] < min_views:
                 break
-            views = sup_j[:, h].nonzero().flatten()
+            if used[ha_v_np[h], ha_m_np[h]] or used[hb_v_np[h], hb_m_np[h]]:
+                continue
+            views = np.nonzero(sup_j[:, h])[0]
             cands = near_j[views, h]
             free = ~used[views, cands]
             views, cands = views[free], cands[free]
-            if views.numel() < min_views or used[ha_v[h], ha_m[h]] or used[hb_v[h], hb_m[h]]:
+            if views.size < min_views:
                 continue
             used[views, cands] = True
-            pts_j.append((views, cands))
-        if pts_j:  # re-triangulate every accepted point from all its supporting candidates
-            K = len(pts_j)
-            p2 = torch.zeros(V, K, 2, dtype=uv.dtype)
-            wk = torch.zeros(V, K, dtype=uv.dtype)
-            for k, (views, cands) in enumerate(pts_j):
-                p2[views, k] = uv[views, j, cands]
-                wk[views, k] = score[views, j, cands]
-            Xk, okk = triangulate_from_views(p2[None], wk[None], cams, undistort_iterations)
-            Xk, okk = Xk[0], okk[0]
-            sk = wk.sum(0) / (wk > 0).sum(0).clamp(min=1)
-            found.append(Xk[okk]); found_s.append(sk[okk]); found_v.append((wk > 0).sum(0)[okk])
-        else:
-            found.append(uv.new_zeros(0, 3)); found_s.append(uv.new_zeros(0)); found_v.append(torch.zeros(0, dtype=torch.long))
-    K = max(1, max(f.shape[0] for f in found))
+            accepted.append((j, views, cands))
+
+    # re-triangulate every accepted point from all its supporting candidates, in one solve
+    n = len(accepted)
+    p2 = torch.zeros(V, max(n, 1), 2, dtype=uv.dtype)
+    wk = torch.zeros(V, max(n, 1), dtype=uv.dtype)
+    joint = torch.tensor([j for j, _, _ in accepted], dtype=torch.long)
+    for k, (j, views, cands) in enumerate(accepted):
+        views_t, cands_t = torch.from_numpy(views), torch.from_numpy(cands)
+        p2[views_t, k] = uv[views_t, j, cands_t]
+        wk[views_t, k] = score[views_t, j, cands_t]
+    Xk, okk = triangulate_from_views(p2[None], wk[None], cams, undistort_iterations)
+    Xk, okk = Xk[0, :n], okk[0, :n]
+    nviews = (wk[:, :n] > 0).sum(0)
+    sk = wk[:, :n].sum(0) / nviews.clamp(min=1)
+    joint, Xk, sk, nviews = joint[okk], Xk[okk], sk[okk], nviews[okk]
+    per_joint = torch.bincount(joint, minlength=J)
+    K = max(1, int(per_joint.max()) if joint.numel() else 1)
+    slot = torch.arange(joint.numel()) - (torch.cumsum(per_joint, 0) - per_joint)[joint]  # rank within its joint
     xyz = uv.new_zeros(J, K, 3)
     sc = uv.new_zeros(J, K)
     nv = torch.zeros(J, K, dtype=torch.long)
     vd = torch.zeros(J, K, dtype=torch.bool)
-    for j in range(J):
-        n = found[j].shape[0]
-        xyz[j, :n], sc[j, :n], nv[j, :n], vd[j, :n] = found[j], found_s[j], found_v[j], True
+    xyz[joint, slot], sc[joint, slot], nv[joint, slot], vd[joint, slot] = Xk, sk, nviews, True
     return JointPoints(xyz=xyz, score=sc, views=nv, valid=vd)

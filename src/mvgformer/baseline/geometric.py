@@ -51,7 +51,7 @@ class GeometricBaseline(nn.Module):
         bone_slack: float = 1.6,
         min_joints: int = 5,
         undistort_iterations: int = 5,
-        **_: Any,
+        **_: Any,  # decoder settings a shared config adds (debug=tiny sets model.net.num_queries, ...)
     ):
         super().__init__()
         self.backbone: PoseResNet = backbone if isinstance(backbone, nn.Module) else instantiate(dict(backbone), _convert_="all")
@@ -94,9 +94,9 @@ class GeometricBaseline(nn.Module):
         gate = self.max_reprojection_px * W / 320.0
         per_sample = []
         for b in range(B):
-            cams = {k: batch[k][b : b + 1].to(uv.device) for k in CAMERA_KEYS}
-            pts = associate(uv[b].cpu(), sc[b].cpu(), vd[b].cpu(), {k: v.cpu() for k, v in cams.items()}, (W, H),
-                            gate, self.min_views, self.undistort_iterations)
+            cams = {k: batch[k][b : b + 1].cpu() for k in CAMERA_KEYS}
+            pts = associate(uv[b].cpu(), sc[b].cpu(), vd[b].cpu(), cams, (W, H), gate, self.min_views,
+                            self.undistort_iterations)
             poses, found, score = group_persons(pts, self.mean_pose.cpu(), PANOPTIC15.limbs, PANOPTIC15.root,
                                                 seed_joint=0, bone_slack=self.bone_slack)
             keep = found.sum(1) >= self.min_joints

@@ -105,7 +105,9 @@ def group_persons(
                 f[child] = True
                 s = np.zeros(J)
                 s[child] = sc[child, k]
-                poses.append(p), found.append(f), score.append(s)
+                poses.append(p)
+                found.append(f)
+                score.append(s)
                 claimed[child].add(int(k))
     if not poses:
         return mean_pose.new_zeros(0, J, 3), torch.zeros(0, J, dtype=torch.bool), mean_pose.new_zeros(0)

@@ -97,6 +97,21 @@ def comparison_table(results: Mapping[str, Mapping[str, float]], sets: Sequence[
     return header, rows
 
 
+def _finish(fig, ax, metric: str, title: str, path: Path) -> Path:
+    """The common end of the charts: metric axis (0-1 for ratios), title, legend, PNG."""
+    import matplotlib.pyplot as plt
+
+    ax.set_ylabel(metric)
+    if metric.startswith(("ap", "recall", "pcp", "map")):
+        ax.set_ylim(0, 1)
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 def bar_chart(results: Mapping[str, Mapping[str, float]], sets: Sequence[str], metric: str, path: Path,
               title: str = "") -> Path:
     """Grouped bars: one group per set, one bar per checkpoint."""
@@ -117,16 +132,8 @@ def bar_chart(results: Mapping[str, Mapping[str, float]], sets: Sequence[str], m
         ax.bar_label(bars, fmt="%.2f", fontsize=6)
     ax.set_xticks(x)
     ax.set_xticklabels(sets, rotation=30 if len(sets) > 4 else 0, ha="right" if len(sets) > 4 else "center")
-    ax.set_ylabel(metric)
-    if metric.startswith(("ap", "recall", "pcp", "map")):
-        ax.set_ylim(0, 1)
-    ax.set_title(title or f"{metric} per evaluation set", fontsize=10)
     ax.grid(axis="y", alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _finish(fig, ax, metric, title or f"{metric} per evaluation set", path)
 
 
 def views_chart(results: Mapping[str, Mapping[str, float]], set_views: Sequence[Tuple[str, int]], metric: str,
@@ -147,16 +154,8 @@ def views_chart(results: Mapping[str, Mapping[str, float]], set_views: Sequence[
         ax.plot(views, [np.nan if v is None else v for v in values], marker="o", label=label[:40])
     ax.set_xticks(views)
     ax.set_xlabel("number of cameras")
-    ax.set_ylabel(metric)
-    if metric.startswith(("ap", "recall", "pcp", "map")):
-        ax.set_ylim(0, 1)
-    ax.set_title(title or f"{metric} against the number of cameras", fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _finish(fig, ax, metric, title or f"{metric} against the number of cameras", path)
 
 
 def run(cfg: DictConfig) -> Dict[str, float]:
@@ -185,9 +184,8 @@ def run(cfg: DictConfig) -> Dict[str, float]:
         specs = cfg.suite.sets
         pairs = [(name, _num_views(plain(specs[name]))) for name in view_sets]
         pairs = [(name, v) for name, v in pairs if v is not None]
-        for metric in plain(cfg.get("views_chart_metrics")) or [str(cfg.chart_metric)]:
-            if pairs:
-                views_chart(results, pairs, str(metric), out / f"comparison_views_{metric}.png")
+        for metric in (plain(cfg.get("views_chart_metrics")) or [str(cfg.chart_metric)]) if pairs else []:
+            views_chart(results, pairs, str(metric), out / f"comparison_views_{metric}.png")
     flat = {f"{label}/{k}": v for label, m in results.items() for k, v in m.items()}
     write_json(out / "metrics.json", flat)
     echo(text)

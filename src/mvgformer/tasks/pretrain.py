@@ -128,12 +128,10 @@ def pretrain_backbone(backbone: Mapping[str, Any], pre: DictConfig, output_dir: 
     from ..data import MultiViewDataModule
     from ..lit import BackbonePretrainModule
 
-    data = pre.get("data")
-    if data is None or data.get("train") is None:
-        raise ValueError("pretrain.data.train: no dataset to pre-train the backbone on (set pretrain=none to skip)")
+    train = pretrain_dataset(pre)  # raises when there is no dataset
+    data = pre.data
     tic = time.perf_counter()
     L.seed_everything(int(pre.get("seed", 0)), workers=True, verbose=False)  # the caller re-seeds afterwards
-    train = pretrain_dataset(pre)
     datamodule = MultiViewDataModule(
         train=train, shared=plain(data.get("shared")), batch_size=int(pre.batch_size),
         num_workers=pre.get("num_workers", 0), max_people=data.get("max_people"), drop_last=True,
