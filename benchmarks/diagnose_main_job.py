@@ -7,7 +7,14 @@ Prints (1) the 2D error of the heatmap maximum within 3 heatmap pixels of each t
 for joints visible in the view (on their person's pixels) and occluded ones; (2) the MPJPE per
 person of a confidence-weighted triangulation of those maxima with the true association (an
 upper bound for anything built on these heatmaps); (3) per decoder layer, the MPJPE of the
-queries assigned to each person (KNN, as in training) and of the best active query.
+queries assigned to each person (KNN, as in training) and of the best active query, and for the
+assigned queries' visible joints the 2D error of the layer's reference point (the projection of
+its input 3D joint) and of its refined 2D joint, and the mean view confidence of visible and of
+not-visible joints (uniform: 1 / V).
+
+With ``--gt-noise SIGMA`` the decoder starts from the true poses plus N(0, SIGMA) mm noise instead
+of the query grid (every query cycles over the frame's people): whether the layers refine from
+close to the answer, i.e. use the image, or pull the joints back to a learned prior.
 """
 from __future__ import annotations
 
@@ -20,7 +27,8 @@ from mvgformer.data import SyntheticMultiViewDataset
 from mvgformer.data.collate import collate_samples
 from mvgformer.lit import MVGFormerModule
 from mvgformer.model import assign
-from mvgformer.model.geometry_module import triangulate_from_views
+from mvgformer.model.queries import noisy_gt_anchors
+from mvgformer.model.geometry_module import project_to_views, triangulate_from_views
 from mvgformer.tasks.checkpoint import load_checkpoint
 from mvgformer.tasks.eval import training_input_size, training_space
 
@@ -32,6 +40,7 @@ def main() -> None:
     ap.add_argument("ckpt")
     ap.add_argument("--frames", type=int, default=20)
     ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--gt-noise", type=float, default=0.0, help="start from GT + N(0, sigma) mm (0: the query grid)")
     a = ap.parse_args()
     torch.set_num_threads(1)
     ckpt = load_checkpoint(a.ckpt)
@@ -47,6 +56,11 @@ def main() -> None:
     layers = module.net.N
     pair_err = [[] for _ in range(layers)]
     best_err = [[] for _ in range(layers)]
+    ref_2d, uv_2d, conf_vis, conf_hid = ([[] for _ in range(layers)] for _ in range(4))
+    captured = []
+    noise = torch.Generator().manual_seed(0)
+    for layer in module.net.layers:  # each layer's LayerOutput (uv, conf of the refined queries)
+        layer.register_forward_hook(lambda mod, inputs, output: captured.append(output))
     with torch.no_grad():
         for i in range(len(ds)):
             s = ds[i]
@@ -73,11 +87,30 @@ def main() -> None:
             oracle += (X[0] - s["poses_3d"][:P].reshape(-1, 3)).norm(dim=-1).view(P, J).mean(1).tolist()
             b = collate_samples([s])
             gt = b["poses_3d"][0]
+            if a.gt_noise > 0:  # the decoder starts from noisy true poses (query_init refine)
+                module.net.query_init = "grid"
+                grid = module.net.initial_anchors(b)
+                b["init_poses"] = noisy_gt_anchors(module.net.Q, b["poses_3d"], b["person_valid"], a.gt_noise, grid, noise)
+                module.net.query_init = "refine"
             anchors = module.net.initial_anchors(b)
             pairs = assign(anchors, b["poses_3d"], b["person_valid"], "knn", module.assign_cfg["k"])
+            captured.clear()
             out = module.net(b, pairs)
+            person = out["pair_person"][0]
+            gt2, vis2 = b["poses_2d"][0][:, person], b["joints_2d_vis"][0][:, person]  # (V, R, J, 2), (V, R, J)
+            V, R, J = vis2.shape
+            cams = {k: b[k] for k in CAMS}
+            net_px = torch.tensor([float(W), float(H)])
+            prev = anchors[0][out["pair_query"][0]]  # (R, J, 3) the first layer's input
             for l, lo in enumerate(out["layers"]):
-                pair_err[l] += (lo["pair_poses_3d"][0] - gt[out["pair_person"][0]]).norm(dim=-1).mean(-1).tolist()
+                pair_err[l] += (lo["pair_poses_3d"][0] - gt[person]).norm(dim=-1).mean(-1).tolist()
+                r, _ = project_to_views(prev.reshape(1, R * J, 3), cams, (W, H))  # (1, V, R*J, 2) in [0, 1]
+                ref_2d[l] += (r[0].view(V, R, J, 2) * net_px - gt2).norm(dim=-1)[vis2].tolist()
+                uv_2d[l] += (lo["pair_poses_2d"][0] - gt2).norm(dim=-1)[vis2].tolist()
+                conf = captured[l].conf[0].view(V, R, J)
+                conf_vis[l] += conf[vis2].tolist()
+                conf_hid[l] += conf[~vis2].tolist()
+                prev = lo["pair_poses_3d"][0]
             for l, lo in enumerate(module.net(b)["layers"]):
                 poses = lo["poses_3d"][0][lo["active"][0]]
                 best_err[l] += (poses[:, None] - gt[None, :P]).norm(dim=-1).mean(-1).min(0).values.tolist()
@@ -88,7 +121,9 @@ def main() -> None:
           f"< 100 mm {np.mean(orc < 100):.2f}")
     for l in range(layers):
         print(f"layer {l + 1}: assigned (KNN) queries median {np.median(pair_err[l]):.1f} mm; "
-              f"best active query per person median {np.median(best_err[l]):.1f} mm")
+              f"best active query per person median {np.median(best_err[l]):.1f} mm; visible joints in 2D: "
+              f"reference {np.median(ref_2d[l]):.1f} px -> refined {np.median(uv_2d[l]):.1f} px (median); "
+              f"view confidence visible {np.mean(conf_vis[l]):.3f}, not visible {np.mean(conf_hid[l]):.3f}")
 
 
 if __name__ == "__main__":

@@ -130,3 +130,47 @@ def test_one_cycle_pretraining_schedule_warms_up_and_anneals():
         BackbonePretrainModule(BACKBONE, schedule="onecycle")
     with pytest.raises(ValueError, match="schedule"):
         BackbonePretrainModule(BACKBONE, schedule="cosine")
+
+
+def _one_cycle_reference(max_lr, total, pct_start=0.1, div=25.0, final_div=1e4):
+    """Learning rate at each step of a one-cycle cosine schedule, re-derived: cosine warm-up from
+    max_lr / div to max_lr over the first pct_start of the steps, then cosine down to
+    max_lr / (div * final_div) at the last step."""
+    lo, hi = max_lr / div, max_lr
+    end = lo / final_div
+    peak = pct_start * total - 1
+    out = []
+    for i in range(total):
+        if i <= peak:
+            a, b, t = lo, hi, i / peak
+        else:
+            a, b, t = hi, end, (i - peak) / (total - 1 - peak)
+        out.append(b + (a - b) / 2 * (np.cos(np.pi * t) + 1))
+    return np.array(out)
+
+
+def test_decoder_one_cycle_schedule_steps_every_batch_in_a_real_fit():
+    L.seed_everything(0)
+    ds = _frames(4, size=(128, 64))
+
+    class Record(L.Callback):
+        def __init__(self):
+            self.lrs = []
+
+        def on_train_batch_start(self, trainer, pl_module, batch, batch_idx):
+            self.lrs.append([g["lr"] for g in trainer.optimizers[0].param_groups])
+
+    m = MVGFormerModule(NET, optim={"lr": 2e-3, "schedule": "onecycle", "pct_start": 0.3}, assignment={"k": 2})
+    rec = Record()
+    _trainer(max_steps=10, limit_val_batches=0, callbacks=[rec]).fit(
+        m, DataLoader(ds, batch_size=1, shuffle=True, collate_fn=collate_samples))
+    got = np.array(rec.lrs)  # (10 steps, 2 groups): others, sampling offsets
+    want = _one_cycle_reference(2e-3, 10, pct_start=0.3)
+    np.testing.assert_allclose(got[:, 0], want, rtol=1e-6)
+    np.testing.assert_allclose(got[:, 1], want * 0.1, rtol=1e-6)
+
+
+def test_unknown_decoder_schedule_is_an_error():
+    m = MVGFormerModule(NET, optim={"schedule": "linear"})
+    with pytest.raises(ValueError, match="optim.schedule"):
+        m.configure_optimizers()

@@ -20,7 +20,8 @@ net:
   n_points: 4                  # sampling points per head and level (published 8)
   ffn_dim: 128                 # f_gamma hidden size (published 1024)
   dropout: 0.1
-  feature_levels: [0, 1, 2]    # backbone levels sampled (published 3 levels)
+  feature_levels: [0, 1, 2]    # backbone levels sampled (published 3 levels); "heatmaps" adds the
+                               # backbone's joint heatmaps as a level
   fusion: mlp                  # mlp | attention | mean (feature fusion over views)
   use_ffn: true                # f_gamma on / off
   geometry: triangulation      # triangulation | regression (model=learned_geometry)
@@ -37,12 +38,16 @@ net:
   score_threshold: 0.1         # between-layer query filtering at evaluation
   filter_queries: true
   undistort_iterations: 5
+  offset_query: false          # g_theta reads s_t + f (knows its joint) instead of s_t (published)
+  sampling_radius: 1.0         # level pixels between a head's initial sampling points (published 1)
   offset_scale: 10.0           # network pixels per unit of g_theta's offset (published 1; 10 learns faster)
 
 eval_sets: []                  # set by the task: the data config's evaluation sets
 
 loss:
-  weights: {loss_3d: 5.0, loss_2d: 5.0, loss_ce: 2.0}
+  # published 5 / 5 / 2; the 3D term (mm) is down-weighted here: at 320 px one pixel is ~18 mm
+  # (~6 mm at the published 960 px), so 5 / 5 lets the 3D term dominate the 2D one ~3x more
+  weights: {loss_3d: 0.5, loss_2d: 5.0, loss_ce: 2.0}
   layer_weighting: none        # none | exp | linear | final_only
 
 assignment:
@@ -51,12 +56,15 @@ assignment:
 
 optim:
   optimizer: adam              # adam | adamw
-  lr: 1.0e-3                   # (published 4e-4)
+  lr: 2.0e-3                   # the peak of the one-cycle schedule (published 4e-4, constant)
   weight_decay: 0.0
   offset_lr_mult: 0.1          # sampling_offsets / reference_points
-  milestones: [40]             # MultiStepLR, per epoch
+  schedule: onecycle           # onecycle: per step, warm-up over pct_start then cosine to ~0 (a
+                               # run of one epoch); epoch: the published per-epoch schedule below
+  pct_start: 0.1
+  milestones: [40]             # schedule epoch: MultiStepLR, per epoch
   gamma: 0.1
-  cosine_t_max: null           # an int: CosineAnnealingLR instead
+  cosine_t_max: null           # schedule epoch: an int gives CosineAnnealingLR instead
 
 postprocess:
   score_threshold: 0.1

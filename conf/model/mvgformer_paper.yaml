@@ -24,5 +24,9 @@ net:
 assignment:
   k: 5
 
+loss:
+  weights: {loss_3d: 5.0, loss_2d: 5.0, loss_ce: 2.0}
+
 optim:
   lr: 4.0e-4
+  schedule: epoch              # MultiStepLR at epoch 40

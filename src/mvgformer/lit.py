@@ -177,6 +177,14 @@ class MVGFormerModule(L.LightningModule):
             opt = torch.optim.AdamW(groups, lr=cfg["lr"], weight_decay=cfg["weight_decay"] or 1e-4)
         else:
             raise ValueError(f"optim.optimizer must be adam or adamw, got '{cfg['optimizer']}'")
+        if cfg.get("schedule", "epoch") == "onecycle":
+            # per step: warm-up over pct_start of the run's optimizer steps, then cosine to ~0
+            total = int(self.trainer.estimated_stepping_batches)
+            sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=[g["lr"] for g in groups], total_steps=max(total, 1),
+                                                        pct_start=float(cfg.get("pct_start", 0.1)))
+            return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}
+        if cfg.get("schedule", "epoch") != "epoch":
+            raise ValueError(f"optim.schedule must be epoch or onecycle, got '{cfg['schedule']}'")
         if cfg.get("cosine_t_max"):
             sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg["cosine_t_max"], eta_min=1e-5)
         else:

@@ -79,3 +79,14 @@ def test_gather_bilinear_equals_grid_sample_values_and_gradients():
     grads = torch.autograd.grad(ours, (f, loc, w), g)
     for a, b in zip(grads, grads_ref):
         torch.testing.assert_close(a, b)
+
+
+@pytest.mark.parametrize("radius", [1.0, 0.5])
+def test_initial_sampling_points_lie_on_the_heads_rays_radius_apart(radius):
+    """The Deformable-DETR grid, written out for 4 heads and 2 points: head h looks along
+    0, 90, 180, 270 degrees, point p sits (p + 1) * radius level pixels from the reference."""
+    m = ProjectiveAttention(d_model=8, n_heads=4, n_levels=1, n_points=2, init_radius=radius)
+    want = radius * torch.tensor([[[1, 0], [2, 0]], [[0, 1], [0, 2]], [[-1, 0], [-2, 0]], [[0, -1], [0, -2]]],
+                                 dtype=torch.float32)
+    torch.testing.assert_close(m.sampling_offsets.bias.view(4, 2, 2), want, atol=1e-6, rtol=0)
+    assert (m.sampling_offsets.weight == 0).all()

@@ -85,7 +85,8 @@ def test_filtering_keeps_survivor_predictions_identical(batch):
 @pytest.mark.parametrize("over", [dict(fusion="attention"), dict(fusion="mean"), dict(use_ffn=False),
                                   dict(share_layers=True), dict(embedding="joint"), dict(embedding="human"),
                                   dict(geometry="regression"), dict(query_init="gt_noise"),
-                                  dict(mask_outside_views=True), dict(feature_levels=(0,))])
+                                  dict(mask_outside_views=True), dict(feature_levels=(0,)),
+                                  dict(offset_query=True), dict(feature_levels=(0, "heatmaps"))])
 def test_variants_run_forward_and_backward(batch, over):
     model = tiny_model(**over).train()
     pairs = assign(model.initial_anchors(batch), batch["poses_3d"], batch["person_valid"], "knn", 2)
@@ -109,7 +110,41 @@ def test_refine_mode_starts_from_given_poses(batch):
         tiny_model(query_init="refine").initial_anchors(make_batch())
 
 
+def test_heatmap_level_is_the_projected_joint_heatmaps(batch):
+    model = tiny_model(feature_levels=(0, "heatmaps")).eval()
+    flat = batch["images"].flatten(0, 1)  # (B * V, 3, H, W)
+    with torch.no_grad():
+        feats = model.features(batch["images"])
+        # the backbone's path to its heatmaps, written out: final 1x1 conv after the last deconv block
+        b = model.backbone
+        x = b.maxpool(b.relu(b.bn1(b.conv1(flat))))
+        x = b.layer4(b.layer3(b.layer2(b.layer1(x))))
+        hm = b.final_layer(b.deconv_layers(x))
+        proj = model.input_proj[1]
+        want = torch.nn.functional.conv2d(hm, proj.weight, proj.bias)
+    assert hm.shape[1] == 15 and feats[1].shape == (10, 32, *feats[0].shape[-2:])  # at level 0's stride
+    torch.testing.assert_close(feats[1], want)
+
+
+@pytest.mark.parametrize("offset_query", [False, True])
+def test_offset_head_reads_the_sample_plus_the_query_feature_when_asked(batch, offset_query):
+    model = tiny_model(offset_query=offset_query, filter_queries=False).eval()
+    layer = model.layers[0]
+    seen = {}
+    layer.proj_attn.register_forward_hook(lambda m, i, o: seen.setdefault("s", o))  # (B, V, L, C)
+    layer.norm3.register_forward_hook(lambda m, i, o: seen.setdefault("f", o))  # (B, L, C)
+    layer.pose_embed.register_forward_hook(lambda m, i, o: seen.setdefault("x", i[0]))
+    with torch.no_grad():
+        model(batch)
+    want = seen["s"] + seen["f"].unsqueeze(1) if offset_query else seen["s"]
+    torch.testing.assert_close(seen["x"], want)
+
+
 def test_bad_options_raise():
+    with pytest.raises(ValueError, match="feature_levels"):
+        tiny_model(feature_levels=(0, "heatmap"))
+    with pytest.raises(ValueError, match="feature_levels"):
+        tiny_model(feature_levels=(3,))
     with pytest.raises(ValueError, match="fusion"):
         tiny_model(fusion="max")
     with pytest.raises(ValueError, match="query_init"):

@@ -31,13 +31,17 @@ class ProjectiveAttention(nn.Module):
         n_heads: attention heads (published 8).
         n_levels: feature levels (published 3).
         n_points: sampling points per head and level (published 8).
+        init_radius: level pixels between successive initial sampling points of a head (the
+            published Deformable-DETR grid: 1, points at 1 .. n_points).
     """
 
-    def __init__(self, d_model: int = 256, n_heads: int = 8, n_levels: int = 3, n_points: int = 8):
+    def __init__(self, d_model: int = 256, n_heads: int = 8, n_levels: int = 3, n_points: int = 8,
+                 init_radius: float = 1.0):
         super().__init__()
         if d_model % n_heads:
             raise ValueError(f"d_model ({d_model}) must be divisible by n_heads ({n_heads})")
         self.d_model, self.n_heads, self.n_levels, self.n_points = d_model, n_heads, n_levels, n_points
+        self.init_radius = float(init_radius)
         self.sampling_offsets = nn.Linear(d_model, n_heads * n_points * 2)
         self.attention_weights = nn.Linear(d_model, n_heads * n_points)
         self.rayconv = nn.Linear(d_model, d_model)  # value projection (published name)
@@ -50,7 +54,7 @@ class ProjectiveAttention(nn.Module):
         grid = torch.stack([theta.cos(), theta.sin()], -1)  # (heads, 2)
         grid = grid / grid.abs().max(-1, keepdim=True).values
         grid = grid[:, None, :].repeat(1, self.n_points, 1)  # (heads, points, 2)
-        grid = grid * torch.arange(1, self.n_points + 1, dtype=torch.float32)[None, :, None]
+        grid = grid * torch.arange(1, self.n_points + 1, dtype=torch.float32)[None, :, None] * self.init_radius
         with torch.no_grad():
             self.sampling_offsets.bias.copy_(grid.flatten())
         nn.init.zeros_(self.attention_weights.weight)

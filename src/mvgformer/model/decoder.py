@@ -97,6 +97,9 @@ class DecoderLayer(nn.Module):
             points used for attention (published).
         regression_scale: mm per unit of the regression head's output.
         offset_scale: network pixels per unit of g_theta's offset output (published: 1).
+        offset_query: g_theta reads ``s_t + f`` (each view's sample plus the query point's
+            updated feature, which says which joint it is) instead of ``s_t`` alone (published).
+        sampling_radius: level pixels between the initial sampling points of a head (published 1).
     """
 
     def __init__(
@@ -115,6 +118,8 @@ class DecoderLayer(nn.Module):
         undistort_iterations: int = 5,
         regression_scale: float = 100.0,
         offset_scale: float = 1.0,
+        offset_query: bool = False,
+        sampling_radius: float = 1.0,
     ):
         super().__init__()
         if fusion not in FUSIONS:
@@ -127,7 +132,8 @@ class DecoderLayer(nn.Module):
         self.undistort_iterations = undistort_iterations
         self.regression_scale = regression_scale
         self.offset_scale = offset_scale
-        self.proj_attn = ProjectiveAttention(d_model, n_heads, n_levels, n_points)
+        self.offset_query = offset_query
+        self.proj_attn = ProjectiveAttention(d_model, n_heads, n_levels, n_points, init_radius=sampling_radius)
         if fusion != "mean":
             self.feature_update_mlp = nn.Linear(d_model, d_model)
         if fusion == "attention":
@@ -214,7 +220,8 @@ class DecoderLayer(nn.Module):
             inside_r = inside.gather(2, gather_v)
             f_r = f.gather(1, point_idx.unsqueeze(-1).expand(-1, -1, C))
             ref_r = ref.gather(1, point_idx.unsqueeze(-1).expand(-1, -1, 3))
-        out = self.pose_embed(s_r)  # (B, V, R*J, 3)
+        head_in = s_r + f_r.unsqueeze(1) if self.offset_query else s_r  # (B, V, R*J, C)
+        out = self.pose_embed(head_in)  # (B, V, R*J, 3)
         net = torch.tensor(net_size, dtype=out.dtype, device=out.device)
         uv = r_r * net + self.offset_scale * out[..., :2]  # refined 2D in network pixels
         logits = out[..., 2]

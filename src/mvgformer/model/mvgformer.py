@@ -10,7 +10,7 @@ positive (assigned) queries are refined and triangulated.
 from __future__ import annotations
 
 import copy
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 import torch
 from torch import Tensor, nn
@@ -22,6 +22,7 @@ from .losses import inverse_sigmoid
 from .queries import QueryEmbedding, grid_anchors, noisy_gt_anchors
 
 QUERY_INITS = ("grid", "refine", "gt_noise")
+HEATMAPS = "heatmaps"  # the name of the heatmap feature level
 CAMERA_KEYS = ("K", "R", "t", "dist", "image_size", "affine")
 
 
@@ -38,9 +39,10 @@ class MVGFormer(nn.Module):
         backbone: a :class:`PoseResNet`.
         num_queries, num_layers, num_joints: Q, N, J.
         d_model, n_heads, n_points, ffn_dim, dropout: decoder sizes (published 256, 8, 8, 1024, 0.1).
-        feature_levels: which backbone levels the decoder samples (published (0, 1, 2)).
-        fusion, use_ffn, geometry, mask_outside_views, level_correction, offset_scale: see
-            :class:`DecoderLayer`.
+        feature_levels: which backbone levels the decoder samples (published (0, 1, 2)): indices
+            of the backbone's feature maps, or ``"heatmaps"`` for its joint heatmaps (stride 4).
+        fusion, use_ffn, geometry, mask_outside_views, level_correction, offset_scale, offset_query,
+            sampling_radius: see :class:`DecoderLayer`.
         share_layers: one set of layer weights used by every layer.
         embedding: ``person`` | ``joint`` | ``human`` (see :class:`QueryEmbedding`).
         query_init: ``grid`` | ``refine`` | ``gt_noise``; ``gt_noise_sigma`` in mm.
@@ -60,7 +62,7 @@ class MVGFormer(nn.Module):
         n_points: int = 8,
         ffn_dim: int = 1024,
         dropout: float = 0.1,
-        feature_levels: Sequence[int] = (0, 1, 2),
+        feature_levels: Sequence[Union[int, str]] = (0, 1, 2),
         fusion: str = "mlp",
         use_ffn: bool = True,
         geometry: str = "triangulation",
@@ -76,14 +78,22 @@ class MVGFormer(nn.Module):
         filter_queries: bool = True,
         undistort_iterations: int = 5,
         offset_scale: float = 1.0,
+        offset_query: bool = False,
+        sampling_radius: float = 1.0,
     ):
         super().__init__()
         if query_init not in QUERY_INITS:
             raise ValueError(f"query_init must be one of {QUERY_INITS}, got '{query_init}'")
         self.backbone = backbone
         self.Q, self.N, self.J, self.C = num_queries, num_layers, num_joints, d_model
-        self.feature_levels = tuple(feature_levels)
-        channels = [backbone.feature_channels[i] for i in self.feature_levels]
+        levels = [HEATMAPS if str(i) == HEATMAPS else i for i in feature_levels]
+        bad = [i for i in levels if i != HEATMAPS and (not isinstance(i, int) or not 0 <= i < len(backbone.feature_channels))]
+        if bad:
+            raise ValueError(f"feature_levels: {bad} are not backbone levels (0..{len(backbone.feature_channels) - 1}) "
+                             f"or '{HEATMAPS}'")
+        self.feature_levels = tuple(levels)
+        channels = [backbone.final_layer.out_channels if i == HEATMAPS else backbone.feature_channels[i]
+                    for i in self.feature_levels]
         self.input_proj = nn.ModuleList(
             nn.Identity() if c == d_model else nn.Conv2d(c, d_model, 1) for c in channels
         )
@@ -91,6 +101,7 @@ class MVGFormer(nn.Module):
         layer = DecoderLayer(
             d_model, n_heads, len(self.feature_levels), n_points, ffn_dim, dropout, fusion, use_ffn,
             geometry, mask_outside_views, level_correction, undistort_iterations, offset_scale=offset_scale,
+            offset_query=offset_query, sampling_radius=sampling_radius,
         )
         self.share_layers = share_layers
         self.layers = nn.ModuleList([layer] if share_layers else [copy.deepcopy(layer) for _ in range(num_layers)])
@@ -104,8 +115,8 @@ class MVGFormer(nn.Module):
         """images (B, V, 3, H, W) -> per level (B * V, C, H_l, W_l), view-major per sample."""
         flat = images.flatten(0, 1)  # (B * V, 3, H, W)
         with torch.set_grad_enabled(torch.is_grad_enabled() and not self.backbone.frozen):
-            feats, _ = self.backbone(flat)
-        return [proj(feats[i]) for proj, i in zip(self.input_proj, self.feature_levels)]
+            feats, hm = self.backbone(flat, heatmaps=HEATMAPS in self.feature_levels)
+        return [proj(hm if i == HEATMAPS else feats[i]) for proj, i in zip(self.input_proj, self.feature_levels)]
 
     def initial_anchors(self, batch: Dict[str, Tensor]) -> Tensor:
         """(B, Q, J, 3) initial 3D queries in mm."""
