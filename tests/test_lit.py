@@ -174,3 +174,17 @@ def test_unknown_decoder_schedule_is_an_error():
     m = MVGFormerModule(NET, optim={"schedule": "linear"})
     with pytest.raises(ValueError, match="optim.schedule"):
         m.configure_optimizers()
+
+
+def test_channels_last_pretraining_gives_the_same_loss_and_gradients():
+    ds = _frames(1)
+    batch = collate_samples([ds[0]])
+    nchw = BackbonePretrainModule(BACKBONE).eval()
+    nhwc = BackbonePretrainModule(BACKBONE, channels_last=True).eval()
+    nhwc.backbone.load_state_dict(nchw.backbone.state_dict())
+    assert nhwc.backbone.conv1.weight.is_contiguous(memory_format=torch.channels_last)
+    a, b = nchw._loss(batch), nhwc._loss(batch)
+    a.backward()
+    b.backward()
+    assert float(b) == pytest.approx(float(a), rel=1e-4)
+    torch.testing.assert_close(nhwc.backbone.conv1.weight.grad, nchw.backbone.conv1.weight.grad, rtol=1e-3, atol=1e-6)

@@ -14,9 +14,12 @@ max_steps: 1800
 num_frames: 5000         # fresh frames of the training dataset (null: its own num_frames)
 batch_size: 2
 seed: 0
-num_workers: 0
+num_workers: 0           # 1 (with num_threads: 1) renders in a worker beside one compute thread
+num_threads: null        # compute threads (null: torch's default); neither changes the weights
 accelerator: ${trainer.accelerator}
-precision: ${trainer.precision}
+precision: ${trainer.precision}   # or auto: bf16-mixed where bfloat16 is native (AVX512-BF16 / AMX
+                                  # CPUs, Ampere+ GPUs), else 32-true (faster: docs/platform.md)
+channels_last: false     # NHWC layout (oneDNN's fast path on CPUs)
 progress_bar: true
 log_every_n_steps: 20
 data:                    # what the backbone learns from (default: the training set)

@@ -204,12 +204,14 @@ class BackbonePretrainModule(L.LightningModule):
         foreground_weight: the squared error of a pixel is weighted by ``1 + foreground_weight *
             target`` (0: the plain MSE); a larger weight on the Gaussian peaks localises joints
             sooner when training from scratch.
+        channels_last: train in the NHWC memory layout (faster convolutions on CPUs).
     """
 
     SCHEDULES = ("constant", "onecycle")
 
     def __init__(self, backbone: Dict[str, Any], lr: float = 1e-3, sigma: float = 2.0, schedule: str = "constant",
-                 total_steps: Optional[int] = None, pct_start: float = 0.1, foreground_weight: float = 0.0):
+                 total_steps: Optional[int] = None, pct_start: float = 0.1, foreground_weight: float = 0.0,
+                 channels_last: bool = False):
         super().__init__()
         if schedule not in self.SCHEDULES:
             raise ValueError(f"pretrain schedule must be one of {self.SCHEDULES}, got '{schedule}'")
@@ -218,15 +220,21 @@ class BackbonePretrainModule(L.LightningModule):
         backbone = _plain(backbone)
         self.save_hyperparameters({"backbone": backbone, "lr": lr, "sigma": sigma, "schedule": schedule,
                                    "total_steps": total_steps, "pct_start": pct_start,
-                                   "foreground_weight": foreground_weight})
+                                   "foreground_weight": foreground_weight, "channels_last": channels_last})
         self.backbone: PoseResNet = instantiate({**backbone, "frozen": False}, _convert_="all")
         self.lr, self.sigma = lr, sigma
         self.schedule, self.total_steps, self.pct_start = schedule, total_steps, pct_start
         self.foreground_weight = float(foreground_weight)
+        self.channels_last = bool(channels_last)
+        if self.channels_last:  # NHWC: oneDNN's faster layout on CPUs (above all with bf16)
+            self.backbone.to(memory_format=torch.channels_last)
 
     def _loss(self, batch: Dict[str, Tensor]) -> Tensor:
         images = batch["images"].flatten(0, 1)  # (B * V, 3, H, W)
+        if self.channels_last:
+            images = images.contiguous(memory_format=torch.channels_last)
         _, hm = self.backbone(images, heatmaps=True)
+        hm = hm.float()  # bf16 under bf16-mixed precision
         stride = images.shape[-1] / hm.shape[-1]
         joints = batch["poses_2d"].flatten(0, 1)  # (B * V, P, J, 2)
         vis = batch["joints_2d_vis"].flatten(0, 1) & batch["person_valid"].repeat_interleave(batch["images"].shape[1], 0)[..., None]

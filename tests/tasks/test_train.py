@@ -121,3 +121,37 @@ def test_the_sweeps_reuse_the_main_jobs_cached_backbone(tmp_path, monkeypatch):
     for overrides in (["experiment=cpu_sweep"], ["model=baseline"]):
         other = compose_cfg("train", overrides + cache, tmp_path / "run")
         assert pretrain_mod.ensure_backbone(other, tmp_path / "run") == main_job
+
+
+def test_auto_pretraining_precision_follows_native_bfloat16(monkeypatch):
+    from mvgformer.tasks import pretrain as pretrain_mod
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    monkeypatch.setattr(torch.ops.mkldnn, "_is_mkldnn_bf16_supported", lambda: True)
+    assert pretrain_mod.pretrain_precision({"precision": "auto", "accelerator": "cpu"}) == "bf16-mixed"
+    monkeypatch.setattr(torch.ops.mkldnn, "_is_mkldnn_bf16_supported", lambda: False)
+    assert pretrain_mod.pretrain_precision({"precision": "auto", "accelerator": "cpu"}) == "32-true"
+    assert pretrain_mod.pretrain_precision({"precision": "16-mixed", "accelerator": "cpu"}) == "16-mixed"
+    assert pretrain_mod.pretrain_precision({}) == "32-true"
+
+
+def test_loader_and_thread_settings_stay_out_of_the_cache_key_and_auto_precision_is_keyed_resolved(tmp_path, monkeypatch):
+    """ensure_backbone keys what the weights depend on: the resolved precision, not 'auto', and
+    not how many rendering workers or compute threads produced them."""
+    from mvgformer.tasks import pretrain as pretrain_mod
+
+    keys = []
+    monkeypatch.setattr(pretrain_mod, "pretrain_backbone", lambda *a, **k: (_ for _ in ()).throw(RuntimeError("stop")))
+    monkeypatch.setattr(pretrain_mod, "cache_key", lambda b, p: keys.append(p) or ("k", {}))
+    for extra in ([], ["pretrain.num_workers=0", "pretrain.num_threads=2"]):
+        cfg = compose_cfg("train", ["paths.cache_dir=" + str(tmp_path / "c"), "pretrain.precision=auto"] + extra,
+                          tmp_path / "run")
+        try:
+            ensure_backbone(cfg, tmp_path / "run")
+        except RuntimeError:
+            pass
+    a, b = keys
+    assert a["precision"] == b["precision"] == pretrain_mod.pretrain_precision({"precision": "auto", "accelerator": "cpu"})
+    monkeypatch.undo()
+    assert pretrain_mod.cache_key({}, a)[0] == pretrain_mod.cache_key({}, b)[0]
+    assert pretrain_mod.cache_key({}, dict(a, sigma=1.5))[0] != pretrain_mod.cache_key({}, a)[0]

@@ -29,7 +29,8 @@ log = logging.getLogger(__name__)
 
 CACHE_VERSION = 1
 # pre-training settings that do not change the weights (left out of the cache key)
-_NOT_IN_KEY = ("enabled", "cache", "weights", "progress_bar", "log_every_n_steps", "accelerator")
+_NOT_IN_KEY = ("enabled", "cache", "weights", "progress_bar", "log_every_n_steps", "accelerator", "num_workers",
+               "num_threads")
 
 
 def cache_key(backbone: Mapping[str, Any], pretrain: Mapping[str, Any]) -> Tuple[str, Dict[str, Any]]:
@@ -86,6 +87,7 @@ def ensure_backbone(cfg: DictConfig, output_dir: Path) -> Optional[Path]:
     keyed_pre = plain(pre)
     if (keyed_pre.get("data") or {}).get("train") is not None:  # the frames actually used
         keyed_pre["data"]["train"] = pretrain_dataset(pre)
+    keyed_pre["precision"] = pretrain_precision(pre)  # what it resolves to here (auto)
     key, keyed = cache_key(backbone, keyed_pre)
     if pre.get("cache", True):
         path = Path(str(cfg.paths.cache_dir)).expanduser() / "backbones" / f"{key}.pt"
@@ -103,6 +105,19 @@ def ensure_backbone(cfg: DictConfig, output_dir: Path) -> Optional[Path]:
     path.with_suffix(".json").write_text(json.dumps({"key": key, "config": keyed, "metrics": metrics}, indent=2, default=str))
     log.info("pre-trained backbone written to %s (%.0f s)", path, metrics["time_s"])
     return path
+
+
+def pretrain_precision(pre: Mapping[str, Any]) -> str:
+    """``pretrain.precision``, with ``auto`` resolved: ``bf16-mixed`` where the device computes
+    bfloat16 natively (CPUs with AVX512-BF16 / AMX through oneDNN, CUDA GPUs from Ampere on),
+    else ``32-true``."""
+    precision = str(pre.get("precision", "32-true"))
+    if precision != "auto":
+        return precision
+    accelerator = str(pre.get("accelerator", "auto"))
+    if accelerator in ("gpu", "cuda") or (accelerator == "auto" and torch.cuda.is_available()):
+        return "bf16-mixed" if torch.cuda.is_available() and torch.cuda.is_bf16_supported() else "32-true"
+    return "bf16-mixed" if torch.ops.mkldnn._is_mkldnn_bf16_supported() else "32-true"
 
 
 def pretrain_dataset(pre: Mapping[str, Any]) -> Dict[str, Any]:
@@ -138,18 +153,25 @@ def pretrain_backbone(backbone: Mapping[str, Any], pre: DictConfig, output_dir: 
     )
     module = BackbonePretrainModule(backbone=dict(backbone), lr=float(pre.lr), sigma=float(pre.sigma),
                                     schedule=str(pre.get("schedule", "constant")), total_steps=int(pre.max_steps),
-                                    foreground_weight=float(pre.get("foreground_weight", 0.0)))
+                                    foreground_weight=float(pre.get("foreground_weight", 0.0)),
+                                    channels_last=bool(pre.get("channels_last", False)))
     trainer = L.Trainer(
         max_steps=int(pre.max_steps), max_epochs=-1, accelerator=str(pre.get("accelerator", "auto")), devices=1,
-        precision=pre.get("precision", "32-true"), logger=CSVLogger(str(output_dir), name="pretrain"),
+        precision=pretrain_precision(pre), logger=CSVLogger(str(output_dir), name="pretrain"),
         enable_checkpointing=False, enable_progress_bar=bool(pre.get("progress_bar", True)),
         log_every_n_steps=int(pre.get("log_every_n_steps", 20)), enable_model_summary=False,
         num_sanity_val_steps=0, limit_val_batches=0,
     )
-    trainer.fit(module, datamodule=datamodule)
+    threads = torch.get_num_threads()
+    if pre.get("num_threads"):  # e.g. 1 compute thread beside 1 rendering worker on 2 cores
+        torch.set_num_threads(int(pre.num_threads))
+    try:
+        trainer.fit(module, datamodule=datamodule)
+    finally:
+        torch.set_num_threads(threads)
     loss = trainer.callback_metrics.get("pretrain/loss")
     return {
-        "state_dict": {k: v.detach().cpu().clone() for k, v in module.backbone.state_dict().items()},
+        "state_dict": {k: v.detach().cpu().contiguous().clone() for k, v in module.backbone.state_dict().items()},
         "loss": None if loss is None else float(loss),
         "steps": int(trainer.global_step),
         "time_s": time.perf_counter() - tic,
