@@ -27,7 +27,7 @@ from mvgformer.data import SyntheticMultiViewDataset
 from mvgformer.data.collate import collate_samples
 from mvgformer.lit import MVGFormerModule
 from mvgformer.model import assign
-from mvgformer.model.queries import noisy_gt_anchors
+from mvgformer.model.queries import grid_anchors, noisy_gt_anchors
 from mvgformer.model.geometry_module import project_to_views, triangulate_from_views
 from mvgformer.tasks.checkpoint import load_checkpoint
 from mvgformer.tasks.eval import training_input_size, training_space
@@ -59,6 +59,8 @@ def main() -> None:
     ref_2d, uv_2d, conf_vis, conf_hid = ([[] for _ in range(layers)] for _ in range(4))
     captured = []
     noise = torch.Generator().manual_seed(0)
+    if a.gt_noise > 0:
+        module.net.query_init = "refine"  # from batch["init_poses"]
     for layer in module.net.layers:  # each layer's LayerOutput (uv, conf of the refined queries)
         layer.register_forward_hook(lambda mod, inputs, output: captured.append(output))
     with torch.no_grad():
@@ -88,10 +90,8 @@ def main() -> None:
             b = collate_samples([s])
             gt = b["poses_3d"][0]
             if a.gt_noise > 0:  # the decoder starts from noisy true poses (query_init refine)
-                module.net.query_init = "grid"
-                grid = module.net.initial_anchors(b)
+                grid = grid_anchors(module.net.Q, b["space_center"].float(), b["space_size"].float())
                 b["init_poses"] = noisy_gt_anchors(module.net.Q, b["poses_3d"], b["person_valid"], a.gt_noise, grid, noise)
-                module.net.query_init = "refine"
             anchors = module.net.initial_anchors(b)
             pairs = assign(anchors, b["poses_3d"], b["person_valid"], "knn", module.assign_cfg["k"])
             captured.clear()

@@ -41,6 +41,13 @@ def _num_persons(batch: Mapping[str, Tensor]) -> float:
     return float(n.clamp(min=1.0))
 
 
+def _one_cycle(opt: torch.optim.Optimizer, max_lr, total_steps: int, pct_start: float) -> Dict[str, Any]:
+    """Lightning's optimizer config with a one-cycle schedule stepped every batch: warm-up over
+    ``pct_start`` of ``total_steps``, then cosine annealing to ~0 (``max_lr`` per group or one)."""
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=max_lr, total_steps=total_steps, pct_start=pct_start)
+    return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}
+
+
 class MVGFormerModule(L.LightningModule):
     """Train and evaluate MVGFormer.
 
@@ -177,14 +184,12 @@ class MVGFormerModule(L.LightningModule):
             opt = torch.optim.AdamW(groups, lr=cfg["lr"], weight_decay=cfg["weight_decay"] or 1e-4)
         else:
             raise ValueError(f"optim.optimizer must be adam or adamw, got '{cfg['optimizer']}'")
-        if cfg.get("schedule", "epoch") == "onecycle":
-            # per step: warm-up over pct_start of the run's optimizer steps, then cosine to ~0
-            total = int(self.trainer.estimated_stepping_batches)
-            sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=[g["lr"] for g in groups], total_steps=max(total, 1),
-                                                        pct_start=float(cfg.get("pct_start", 0.1)))
-            return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}
-        if cfg.get("schedule", "epoch") != "epoch":
-            raise ValueError(f"optim.schedule must be epoch or onecycle, got '{cfg['schedule']}'")
+        schedule = cfg.get("schedule", "epoch")
+        if schedule not in ("epoch", "onecycle"):
+            raise ValueError(f"optim.schedule must be epoch or onecycle, got '{schedule}'")
+        if schedule == "onecycle":  # over the run's optimizer steps
+            total = max(int(self.trainer.estimated_stepping_batches), 1)
+            return _one_cycle(opt, [g["lr"] for g in groups], total, float(cfg.get("pct_start", 0.1)))
         if cfg.get("cosine_t_max"):
             sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg["cosine_t_max"], eta_min=1e-5)
         else:
@@ -255,6 +260,4 @@ class BackbonePretrainModule(L.LightningModule):
         opt = torch.optim.Adam(self.backbone.parameters(), lr=self.lr)
         if self.schedule == "constant":
             return opt
-        sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=self.lr, total_steps=int(self.total_steps),
-                                                    pct_start=self.pct_start)
-        return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}
+        return _one_cycle(opt, self.lr, int(self.total_steps), self.pct_start)

@@ -140,17 +140,24 @@ def test_loader_and_thread_settings_stay_out_of_the_cache_key_and_auto_precision
     not how many rendering workers or compute threads produced them."""
     from mvgformer.tasks import pretrain as pretrain_mod
 
+    import pytest
+
+    class Stop(Exception):
+        pass
+
+    def stop(*args, **kwargs):  # a cache miss would pre-train: stop there
+        raise Stop
+
     keys = []
-    monkeypatch.setattr(pretrain_mod, "pretrain_backbone", lambda *a, **k: (_ for _ in ()).throw(RuntimeError("stop")))
+    monkeypatch.setattr(pretrain_mod, "pretrain_backbone", stop)
     monkeypatch.setattr(pretrain_mod, "cache_key", lambda b, p: keys.append(p) or ("k", {}))
-    for extra in ([], ["pretrain.num_workers=0", "pretrain.num_threads=2"]):
+    for extra in (["pretrain.num_workers=0"], ["pretrain.num_workers=1", "pretrain.num_threads=2"]):
         cfg = compose_cfg("train", ["paths.cache_dir=" + str(tmp_path / "c"), "pretrain.precision=auto"] + extra,
                           tmp_path / "run")
-        try:
+        with pytest.raises(Stop):
             ensure_backbone(cfg, tmp_path / "run")
-        except RuntimeError:
-            pass
     a, b = keys
+    assert (a["num_workers"], b["num_workers"], b["num_threads"]) == (0, 1, 2)  # the keyed configs do differ
     assert a["precision"] == b["precision"] == pretrain_mod.pretrain_precision({"precision": "auto", "accelerator": "cpu"})
     monkeypatch.undo()
     assert pretrain_mod.cache_key({}, a)[0] == pretrain_mod.cache_key({}, b)[0]

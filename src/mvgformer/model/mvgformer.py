@@ -86,7 +86,7 @@ class MVGFormer(nn.Module):
             raise ValueError(f"query_init must be one of {QUERY_INITS}, got '{query_init}'")
         self.backbone = backbone
         self.Q, self.N, self.J, self.C = num_queries, num_layers, num_joints, d_model
-        levels = [HEATMAPS if str(i) == HEATMAPS else i for i in feature_levels]
+        levels = list(feature_levels)
         bad = [i for i in levels if i != HEATMAPS and (not isinstance(i, int) or not 0 <= i < len(backbone.feature_channels))]
         if bad:
             raise ValueError(f"feature_levels: {bad} are not backbone levels (0..{len(backbone.feature_channels) - 1}) "
