@@ -1,4 +1,4 @@
-"""Milliseconds per step of the backbone pre-training (conf/pretrain/heatmap.yaml) in three
+"""Milliseconds per step of the backbone pre-training (conf/pretrain/scratch.yaml) in three
 set-ups: the default (32-bit, frames rendered in the main process, all threads), 32-bit
 channels-last with one compute thread beside one rendering worker, and the same in bfloat16.
 

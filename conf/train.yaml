@@ -14,7 +14,7 @@ defaults:
   - _self_
   - data: synthetic_cpu
   - model: mvgformer
-  - pretrain: heatmap
+  - pretrain: packaged
   - trainer: ddp_cpu          # 2 CPU processes (gloo), one thread each: twice the frames per second
   - callbacks: default
   - logger: default

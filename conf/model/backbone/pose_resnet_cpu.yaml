@@ -9,4 +9,4 @@ deconv_channels: [64, 64, 64]   # (published 256 each)
 num_joints: 15
 frozen: true               # the decoder trains on a frozen backbone (pre-trained: conf/pretrain)
 lateral: true              # U-Net-like lateral connections (not in the published model; localises
-                           # joints sooner from scratch: conf/pretrain/heatmap.yaml)
+                           # joints sooner from scratch: conf/pretrain/scratch.yaml)

@@ -6,7 +6,7 @@ from .datamodule import MultiViewDataModule, build_dataset
 from .index_cache import DatasetError, IndexCache
 from .panoptic import TRAIN_SEQUENCES, VALIDATION_SEQUENCES, PanopticDataset
 from .shelf_campus import FRAME_RANGES, CampusDataset, ShelfCampusDataset, ShelfDataset
-from .synthetic import RenderConfig, SceneConfig, SyntheticMultiViewDataset, export_dataset
+from .synthetic import RenderConfig, SceneConfig, SyntheticMultiViewDataset, ViewpointMixDataset, export_dataset
 from .transforms import (
     IMAGENET_MEAN, IMAGENET_STD, Augmentation, affine_points, content_box, get_affine, load_views, normalize_images,
     project_ground_truth, read_image, transform_camera, warp_image,
@@ -15,7 +15,7 @@ from .transforms import (
 __all__ = [
     "Arrangement", "ArrangementError", "Augmentation", "CampusDataset", "DatasetError", "FRAME_RANGES",
     "IMAGENET_MEAN", "IMAGENET_STD", "IndexCache", "MultiViewDataModule", "PadCollate", "PanopticDataset",
-    "RenderConfig", "SceneConfig", "ShelfCampusDataset", "ShelfDataset", "SyntheticMultiViewDataset",
+    "RenderConfig", "SceneConfig", "ShelfCampusDataset", "ShelfDataset", "SyntheticMultiViewDataset", "ViewpointMixDataset",
     "TRAIN_SEQUENCES", "VALIDATION_SEQUENCES", "affine_points", "available_arrangements", "build_dataset",
     "collate_samples", "content_box", "export_dataset", "get_affine", "load_arrangement", "load_views",
     "normalize_images", "project_ground_truth", "read_image", "transform_camera", "warp_image",

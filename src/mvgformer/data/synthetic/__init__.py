@@ -4,9 +4,10 @@ from .export import LAYOUTS, export_dataset
 from .renderer import RenderConfig, Renderer
 from .scene import Appearance, Person, PlacementArea, Scene, SceneConfig, placement_area, resolve_rig, sample_scene
 from .skeleton import FACE_JOINTS, POINT_NAMES, POSTURES, Body, sample_body
+from .viewpoints import ViewpointMixDataset, virtual_rig
 
 __all__ = [
     "Appearance", "Body", "FACE_JOINTS", "LAYOUTS", "POINT_NAMES", "POSTURES", "Person", "PlacementArea",
-    "RenderConfig", "Renderer", "Scene", "SceneConfig", "SyntheticMultiViewDataset", "export_dataset",
-    "placement_area", "resolve_rig", "sample_body", "sample_scene",
+    "RenderConfig", "Renderer", "Scene", "SceneConfig", "SyntheticMultiViewDataset", "ViewpointMixDataset", "export_dataset",
+    "placement_area", "resolve_rig", "sample_body", "sample_scene", "virtual_rig",
 ]

@@ -1,4 +1,4 @@
-# Backbone pre-training on 2D joint heatmaps (mvgformer.lit.BackbonePretrainModule), run before
+# Backbone pre-training from scratch (pretrain=scratch) on 2D joint heatmaps (mvgformer.lit.BackbonePretrainModule), run before
 # the decoder's training when no cached backbone fits. The cache key hashes the backbone config,
 # these settings and the data below: ${paths.cache_dir}/backbones/<key>.pt. The decoder then
 # trains on the loaded backbone, frozen (model.net.backbone.frozen).
