@@ -61,6 +61,7 @@ def run(cfg: DictConfig) -> Dict[str, Any]:
     backbone = plain(cfg.model.net.backbone)
     pre = cfg.pretrain
     started = datetime.datetime.now(datetime.timezone.utc)
+    commit = git_commit()  # before training: the tree may change while it runs
     result = pretrain_backbone(backbone, pre, run_dir)
     state = result.pop("state_dict")
     meta: Dict[str, Any] = {
@@ -68,7 +69,7 @@ def run(cfg: DictConfig) -> Dict[str, Any]:
         "pretrain": {**{k: v for k, v in plain(pre).items() if k != "data"}, "precision": pretrain_precision(pre)},
         "data": pretrain_dataset(pre),
         "input_size": plain(pre.data.shared).get("input_size") if pre.data.get("shared") else None,
-        "commit": git_commit(),
+        "commit": commit,
         "command": " ".join(["mvgformer-pretrain", *map(shlex.quote, sys.argv[1:])]),
         "started_utc": started.isoformat(timespec="seconds"),
         "torch": torch.__version__,
