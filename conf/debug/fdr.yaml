@@ -6,6 +6,7 @@
 #   mvgformer-train debug=fdr
 defaults:
   - override /trainer: cpu
+  - override /pretrain: scratch   # exercises the pre-training (one step)
 
 trainer:
   fast_dev_run: true

@@ -7,6 +7,7 @@
 defaults:
   - override /data: synthetic_cpu
   - override /trainer: cpu
+  - override /pretrain: scratch   # its tiny backbone is not the packaged one
 
 data:
   shared:

@@ -13,6 +13,7 @@
 defaults:
   - override /model: mvgformer_paper
   - override /trainer: gpu
+  - override /pretrain: scratch   # ResNet-50: pretrain.weights=FILE, or a heatmap pre-training
 
 data:
   shared:

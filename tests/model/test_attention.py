@@ -50,10 +50,32 @@ def setup():
 
 @pytest.mark.parametrize("sample_first", [False, True])
 def test_attention_equals_the_published_formulation(setup, sample_first, monkeypatch):
+    """Inference (no gradients): the row gathers, value first or sample first."""
     m, q, ref, feats, inside = setup
     monkeypatch.setattr(ProjectiveAttention, "_sample_first", lambda self, L, px: sample_first)
-    ours = m(q, ref, [as_rows(f) for f in feats], inside)
+    with torch.no_grad():
+        ours = m(q, ref, [as_rows(f) for f in feats], inside)
     torch.testing.assert_close(ours, published_attention(m, q, ref, feats, inside), atol=1e-4, rtol=1e-4)
+
+
+@pytest.mark.parametrize("rows", [True, False])
+def test_training_path_equals_the_published_formulation_with_gradients(setup, rows):
+    """With gradients (training) the maps are sampled with F.grid_sample (with or without rows):
+    the same output, and the same gradients for the query, the features and every parameter."""
+    m, q, ref, feats, inside = setup
+    q = q.clone().requires_grad_()
+    feats = [f.clone().requires_grad_() for f in feats]
+    params = [q, *feats, *m.parameters()]
+    ours = m(q, ref, [as_rows(f, rows=rows) for f in feats], inside)
+    theirs = published_attention(m, q, ref, feats, inside)
+    torch.testing.assert_close(ours, theirs, atol=1e-4, rtol=1e-4)
+    g = torch.randn_like(ours)
+    mine = torch.autograd.grad(ours, params, g)
+    ref_grads = torch.autograd.grad(theirs, params, g)
+    names = ["q"] + [f"feature {i}" for i in range(len(feats))] + [n for n, _ in m.named_parameters()]
+    for name, a, b in zip(names, mine, ref_grads):
+        assert b.abs().max() > 0, name  # the gradient reaches it
+        torch.testing.assert_close(a, b, atol=1e-3, rtol=1e-3, msg=lambda text: f"{name}: {text}")
 
 
 def test_attention_is_zero_outside_and_handles_no_inside_point(setup):

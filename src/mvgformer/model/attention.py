@@ -23,6 +23,19 @@ def _size(feat: FeatureRows, like: Tensor) -> Tensor:
     return torch.tensor([feat.width, feat.height], dtype=like.dtype, device=like.device)
 
 
+def _use_grid_sample(feat: FeatureRows) -> bool:
+    """Sample with ``F.grid_sample`` on the maps (with gradients: its fused backward is the
+    fastest on the CPU; or when there are no rows) rather than gather rows (inference)."""
+    return feat.rows is None or (torch.is_grad_enabled() and feat.maps is not None)
+
+
+def _softmax_last(x: Tensor) -> Tensor:
+    """Softmax over the last dimension, written out (a few times faster than ``Tensor.softmax``
+    on the CPU for the short rows of levels x points)."""
+    e = (x - x.detach().amax(-1, keepdim=True)).exp()
+    return e / e.sum(-1, keepdim=True)
+
+
 class ProjectiveAttention(nn.Module):
     """Deformable attention over V views' multi-level features at projected reference points.
 
@@ -115,21 +128,27 @@ class ProjectiveAttention(nn.Module):
         n_off = H * P * 2
         offs, atts = [], []
         for feat, r in zip(features, ref):
-            px = r.reshape(BV, L, 1, 2) * _size(feat, r) - 0.5  # pixel coordinates of the level
-            raw = gather_bilinear(feat.rows, feat, view_map, px)[..., :C]  # (BV, L, C)
+            if _use_grid_sample(feat):  # the maps at r (grid_sample's [-1, 1] is 2 r - 1)
+                raw = F.grid_sample(feat.maps, r.reshape(BV, L, 1, 2) * 2.0 - 1.0, mode="bilinear",
+                                    padding_mode="zeros", align_corners=False)[..., 0].transpose(1, 2)  # (BV, L, C)
+            else:
+                px = r.reshape(BV, L, 1, 2) * _size(feat, r) - 0.5  # pixel coordinates of the level
+                raw = gather_bilinear(feat.rows, feat, view_map, px)[..., :C]  # (BV, L, C)
             proj = F.linear(raw, W).view(B, V, L, -1) + q_part  # (B, V, L, H*P*3)
             offs.append(proj[..., :n_off])
             atts.append(proj[..., n_off:])
         # the published layout: the NL level inputs' outputs, concatenated, re-read as
         # (heads, levels, points): (BV, L, NL*H*P*2) -> (BV, L, H, NL, P, 2)
         offsets = torch.cat(offs, -1).view(BV, L, H, NL, P, 2)
-        weights = torch.cat(atts, -1).view(BV, L, H, NL * P).softmax(-1).view(BV, L, H, NL, P)
+        weights = _softmax_last(torch.cat(atts, -1).view(BV, L, H, NL * P)).view(BV, L, H, NL, P)
         out = None
         for lvl, (feat, r) in enumerate(zip(features, ref)):
             # offsets are in the level's pixels: location = r * size - 0.5 + offset
             loc = (r.reshape(BV, L, 1, 1, 2) * _size(feat, r) - 0.5) + offsets[:, :, :, lvl]  # (BV, L, H, P, 2)
             w = weights[:, :, :, lvl]  # (BV, L, H, P)
-            if self._sample_first(L, feat.height * feat.width):
+            if _use_grid_sample(feat):
+                part = self._project_then_grid_sample(feat, loc, w)
+            elif self._sample_first(L, feat.height * feat.width):
                 part = self._sample_then_project(feat, loc, w)
             else:
                 part = self._project_then_sample(feat, loc, w)
@@ -164,6 +183,23 @@ class ProjectiveAttention(nn.Module):
         maps = torch.arange(BV, device=loc.device)[:, None, None].expand(BV, L, H)
         heads = torch.arange(H, device=loc.device).expand(BV, L, H)
         return gather_bilinear(value, feat, maps, loc, w, row_stride=H, row_shift=heads)
+
+    def _project_then_grid_sample(self, feat: FeatureRows, loc: Tensor, w: Tensor) -> Tensor:
+        """The value-first result with ``F.grid_sample`` on the projected maps (training: its
+        fused backward beats the gather's on the CPU). loc (BV, L, H, P, 2) level pixels,
+        w (BV, L, H, P) -> (BV, L, H, C/H)."""
+        BV, L, H, P, _ = loc.shape
+        C, h, wd = feat.channels, feat.height, feat.width
+        maps = feat.maps.reshape(BV, C, h * wd)  # (BV, C, h*w)
+        value = torch.baddbmm(self.rayconv.bias[None, :, None].expand(BV, C, 1), self.rayconv.weight.expand(BV, C, C),
+                              maps)  # (BV, C, h*w): the 1x1 value projection
+        # level pixels -> grid_sample's [-1, 1] (align_corners=False: pixel centres at (i + 0.5) / size)
+        scale = torch.tensor([2.0 / wd, 2.0 / h], dtype=loc.dtype, device=loc.device)
+        grid = ((loc + 0.5) * scale - 1.0).transpose(1, 2).reshape(BV * H, L, P, 2)  # (BV*H, L, P, 2)
+        s = F.grid_sample(value.view(BV * H, C // H, h, wd), grid, mode="bilinear", padding_mode="zeros",
+                          align_corners=False)  # (BV*H, C/H, L, P): head h samples its C/H channels
+        part = (s * w.transpose(1, 2).reshape(BV * H, 1, L, P)).sum(-1)  # (BV*H, C/H, L)
+        return part.view(BV, H, C // H, L).permute(0, 3, 1, 2)  # (BV, L, H, C/H)
 
     def _sample_then_project(self, feat: FeatureRows, loc: Tensor, w: Tensor) -> Tensor:
         """The same by linearity: attention-weighted sums of raw samples, projected per head; the

@@ -24,6 +24,15 @@ from .queries import QueryEmbedding, grid_anchors, noisy_gt_anchors
 QUERY_INITS = ("grid", "refine", "gt_noise")
 HEATMAPS = "heatmaps"  # the name of the heatmap feature level
 CAMERA_KEYS = ("K", "R", "t", "dist", "image_size", "affine")
+BACKBONE_PRECISIONS = ("32", "bf16", "auto")
+
+
+def native_bf16(device: torch.device) -> bool:
+    """Whether ``device`` computes bfloat16 convolutions natively (AVX512-BF16 / AMX CPUs through
+    oneDNN, CUDA GPUs from Ampere on)."""
+    if device.type == "cuda":
+        return torch.cuda.is_bf16_supported()
+    return device.type == "cpu" and bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
 
 
 def _gather_points(x: Tensor, idx: Tensor, num_joints: int) -> Tuple[Tensor, Tensor]:
@@ -49,6 +58,10 @@ class MVGFormer(nn.Module):
         space_center, space_size: default capture space (mm) when a batch has none.
         score_threshold: between-layer filtering threshold at evaluation.
         filter_queries: drop low-scoring queries between layers at evaluation.
+        backbone_precision: the frozen backbone's forward: ``32`` (float32), ``bf16`` (bfloat16
+            autocast; the features differ from float32 by about 1 % of their range) or ``auto``
+            (bf16 where the device computes it natively). A frozen backbone always runs in the
+            channels-last layout (oneDNN's fast path; the same numbers up to rounding).
     """
 
     def __init__(
@@ -80,8 +93,12 @@ class MVGFormer(nn.Module):
         offset_scale: float = 1.0,
         offset_query: bool = False,
         sampling_radius: float = 1.0,
+        backbone_precision: str = "32",
     ):
         super().__init__()
+        if str(backbone_precision) not in BACKBONE_PRECISIONS:
+            raise ValueError(f"backbone_precision must be one of {BACKBONE_PRECISIONS}, got '{backbone_precision}'")
+        self.backbone_precision = str(backbone_precision)
         if query_init not in QUERY_INITS:
             raise ValueError(f"query_init must be one of {QUERY_INITS}, got '{query_init}'")
         self.backbone = backbone
@@ -114,8 +131,18 @@ class MVGFormer(nn.Module):
     def features(self, images: Tensor) -> List[Tensor]:
         """images (B, V, 3, H, W) -> per level (B * V, C, H_l, W_l), view-major per sample."""
         flat = images.flatten(0, 1)  # (B * V, 3, H, W)
-        with torch.set_grad_enabled(torch.is_grad_enabled() and not self.backbone.frozen):
-            feats, hm = self.backbone(flat, heatmaps=HEATMAPS in self.feature_levels)
+        want_heatmaps = HEATMAPS in self.feature_levels
+        if not self.backbone.frozen:
+            feats, hm = self.backbone(flat, heatmaps=want_heatmaps)
+        else:  # no gradient: channels-last (and optionally bf16) inference
+            if not getattr(self, "_channels_last", False):
+                self.backbone.to(memory_format=torch.channels_last)
+                self._channels_last = True
+            bf16 = self.backbone_precision == "bf16" or (self.backbone_precision == "auto" and native_bf16(flat.device))
+            with torch.no_grad(), torch.autocast(flat.device.type, dtype=torch.bfloat16, enabled=bf16):
+                feats, hm = self.backbone(flat.contiguous(memory_format=torch.channels_last), heatmaps=want_heatmaps)
+            feats = [f.float().contiguous() for f in feats]
+            hm = hm.float().contiguous() if hm is not None else None
         return [proj(hm if i == HEATMAPS else feats[i]) for proj, i in zip(self.input_proj, self.feature_levels)]
 
     def initial_anchors(self, batch: Dict[str, Tensor]) -> Tensor:
@@ -158,7 +185,8 @@ class MVGFormer(nn.Module):
         Q, J, C = self.Q, self.J, self.C
         dev = images.device
         cams = {k: batch[k] for k in CAMERA_KEYS}
-        feats = [as_rows(f) for f in self.features(images)]  # channels-last, shared by all layers
+        # shared by all layers; rows (channels-last) only for gather sampling (no gradients)
+        feats = [as_rows(f, rows=not torch.is_grad_enabled()) for f in self.features(images)]
         anchors = self.initial_anchors(batch)
         pos, tgt = self.query_embed()  # (Q * J, C) each
         pos = pos.unsqueeze(0).expand(B, -1, -1)

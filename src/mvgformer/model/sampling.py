@@ -12,7 +12,7 @@ and, through the bilinear weights, in the sampling locations.
 """
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import NamedTuple, Optional
 
 import torch
 import torch.nn.functional as F
@@ -29,13 +29,14 @@ class FeatureRows(NamedTuple):
     weighted gather of it gives the in-map bilinear mass.
     """
 
-    rows: Tensor
+    rows: Optional[Tensor]
     height: int
     width: int
+    maps: Optional[Tensor] = None  # (N, C, height, width) the maps themselves (for F.grid_sample)
 
     @property
     def channels(self) -> int:
-        return self.rows.shape[1] - 1
+        return self.maps.shape[1] if self.rows is None else self.rows.shape[1] - 1
 
     @property
     def padded_width(self) -> int:
@@ -46,12 +47,16 @@ class FeatureRows(NamedTuple):
         return (self.height + PAD_BEFORE + PAD_AFTER) * self.padded_width
 
 
-def as_rows(feature: Tensor) -> FeatureRows:
-    """(N, C, H, W) maps -> :class:`FeatureRows` (one copy, shared by all decoder layers)."""
+def as_rows(feature: Tensor, rows: bool = True) -> FeatureRows:
+    """(N, C, H, W) maps -> :class:`FeatureRows` (one copy, shared by all decoder layers; the
+    maps are kept too). ``rows=False`` keeps only the maps (training samples them with
+    ``F.grid_sample``, see :mod:`.attention`)."""
     N, C, Hl, Wl = feature.shape
+    if not rows:
+        return FeatureRows(None, Hl, Wl, feature)
     ones = torch.ones(N, 1, Hl, Wl, dtype=feature.dtype, device=feature.device)
     padded = F.pad(torch.cat([feature, ones], 1), (PAD_BEFORE, PAD_AFTER, PAD_BEFORE, PAD_AFTER))  # (N, C+1, H+3, W+3)
-    return FeatureRows(padded.permute(0, 2, 3, 1).reshape(-1, C + 1), Hl, Wl)
+    return FeatureRows(padded.permute(0, 2, 3, 1).reshape(-1, C + 1), Hl, Wl, feature)
 
 
 def gather_bilinear(rows: Tensor, maps: FeatureRows, map_index: Tensor, xy: Tensor, weights: Tensor | None = None,

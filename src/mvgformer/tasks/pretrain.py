@@ -4,6 +4,9 @@ The decoder trains on a frozen backbone (``mvgformer-reference.md`` section 2.3)
 decoder's training, :func:`ensure_backbone` provides backbone weights:
 
 - ``pretrain.weights: FILE``: that state dict (a ``backbone.`` / ``module.`` prefix is stripped);
+- ``pretrain.packaged: true`` (``pretrain=packaged``, the default of ``mvgformer-train``): the
+  packaged pre-trained CPU backbone (:data:`PACKAGED_BACKBONE`, with its metadata beside it);
+  a backbone config other than the packaged one is a :class:`PackagedBackboneError`;
 - ``pretrain.enabled: false`` (``pretrain=none``): nothing (the backbone keeps its initial weights);
 - otherwise the cached weights ``${paths.cache_dir}/backbones/<key>.pt``, where ``key`` hashes
   the backbone config, the pre-training settings and the data config; on a miss (or with
@@ -28,8 +31,37 @@ from .common import plain
 log = logging.getLogger(__name__)
 
 CACHE_VERSION = 1
+PACKAGED_BACKBONE = Path(__file__).resolve().parents[1] / "resources" / "backbones" / "pose_resnet_cpu.pt"
+
+
+class PackagedBackboneError(CheckpointError):
+    """The packaged backbone is missing or does not fit the configured backbone."""
+
+
+def packaged_backbone(backbone: Mapping[str, Any], path: Path = PACKAGED_BACKBONE) -> Path:
+    """The packaged backbone's weights file, after checking that ``backbone`` (the
+    ``model.net.backbone`` config; ``frozen`` is ignored) is the config it was trained with.
+
+    Raises:
+        PackagedBackboneError: the file or its metadata is missing, or a field differs (each
+            differing field is named with both values).
+    """
+    meta_path = path.with_suffix(".json")
+    if not path.is_file() or not meta_path.is_file():
+        raise PackagedBackboneError(f"the packaged backbone is missing ({path} and its .json); pre-train one with "
+                                    f"pretrain=scratch or give pretrain.weights=FILE")
+    packaged = json.loads(meta_path.read_text())["backbone"]
+    wanted = {k: v for k, v in plain(backbone).items() if k != "frozen"}
+    fields = sorted(set(wanted) | set(packaged))
+    differ = [f"{k}={wanted.get(k)!r} (packaged: {packaged.get(k)!r})" for k in fields if wanted.get(k) != packaged.get(k)]
+    if differ:
+        raise PackagedBackboneError(
+            f"model.net.backbone does not fit the packaged backbone {path.name}: {', '.join(differ)}. Use "
+            f"pretrain=scratch to pre-train this backbone, pretrain.weights=FILE for your own weights, or "
+            f"pretrain=none to keep its initial weights")
+    return path
 # pre-training settings that do not change the weights (left out of the cache key)
-_NOT_IN_KEY = ("enabled", "cache", "weights", "progress_bar", "log_every_n_steps", "accelerator", "num_workers",
+_NOT_IN_KEY = ("enabled", "cache", "weights", "packaged", "progress_bar", "log_every_n_steps", "accelerator", "num_workers",
                "num_threads")
 
 
@@ -81,6 +113,14 @@ def ensure_backbone(cfg: DictConfig, output_dir: Path) -> Optional[Path]:
         return None
     if pre.get("weights"):
         return Path(str(pre.weights)).expanduser().resolve()
+    if pre.get("packaged", False):
+        path = packaged_backbone(cfg.model.net.backbone)
+        log.info("the packaged pre-trained backbone: %s", path)
+        trained_at = json.loads(path.with_suffix(".json").read_text()).get("input_size")
+        size = plain((cfg.get("data") or {}).get("shared", {}) or {}).get("input_size")
+        if trained_at and size and list(size) != list(trained_at):
+            log.warning("the packaged backbone was trained at %s input, this run uses %s", trained_at, size)
+        return path
     if not pre.get("enabled", False):
         return None
     backbone = plain(cfg.model.net.backbone)
