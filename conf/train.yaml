@@ -26,12 +26,17 @@ defaults:
 
 task_name: train
 seed: 42
-# the evaluation set that selects the best checkpoint (ModelCheckpoint on val/<val_set>/ap25);
-# every data config names its in-domain evaluation set after the training arrangement
+# the evaluation set and metric that select the best checkpoint (ModelCheckpoint on
+# val/<val_set>/<monitor_metric>); every data config names its in-domain evaluation set after the
+# training arrangement. MPJPE ranks runs at CPU scale, where AP25 stays 0 for every run;
+# experiment=paper monitors the published AP25. The mode follows the metric (min for mpjpe, max
+# for ap*, map, recall*); the Optuna sweeper's direction follows the mode.
 val_set: ${data.train.cameras}
-monitor: val/${val_set}/ap25
+monitor_metric: mpjpe
+monitor_mode: ${mvgformer.mode:${monitor_metric}}
+monitor: val/${val_set}/${monitor_metric}
 # what main() returns to a sweeper: the best checkpoint's monitored metric by default; a test
-# metric (test/<set>/ap25) is taken from the test of the best checkpoint
+# metric (test/<set>/mpjpe) is taken from the test of the best checkpoint
 optimized_metric: ${monitor}
 sweep_name: adhoc          # names the multirun directory; set by the sweeps/ files
 train: true

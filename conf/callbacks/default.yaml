@@ -1,5 +1,5 @@
 # Callbacks of a training run (name -> config; callbacks.<name>=null switches one off).
-# The best checkpoint is checkpoints/best.ckpt (monitor: val/<val_set>/ap25, max); last.ckpt is
+# The best checkpoint is checkpoints/best.ckpt (monitor: val/<val_set>/<monitor_metric>, conf/train.yaml); last.ckpt is
 # rewritten every `every_n_train_steps` steps and after each validation, so a killed run resumes
 # mid-epoch with ckpt_path=RUN/checkpoints/last.ckpt. SafeCheckpoint (added in code) keeps every
 # checkpoint loadable with torch.load(weights_only=True) and stores the run config in it.
@@ -8,7 +8,7 @@ model_checkpoint:
   dirpath: ${paths.output_dir}/checkpoints
   filename: best
   monitor: ${monitor}
-  mode: max
+  mode: ${monitor_mode}
   save_top_k: 1
   save_last: true
   auto_insert_metric_name: false

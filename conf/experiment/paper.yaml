@@ -15,6 +15,7 @@ defaults:
   - override /trainer: gpu
   - override /pretrain: scratch   # ResNet-50: pretrain.weights=FILE, or a heatmap pre-training
 
+monitor_metric: ap25         # the published checkpoint selection (val AP25, max)
 data:
   shared:
     input_size: [960, 512]

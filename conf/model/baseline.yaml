@@ -1,8 +1,8 @@
 # The learning-free geometric baseline (mvgformer.baseline.GeometricBaseline, in the spirit of
 # Dong et al. 2019): the backbone's heatmap peaks per view, cross-view association by
 # reprojection, triangulation, grouping along the skeleton. Only the backbone is learned (the
-# cached heatmap pre-training of conf/pretrain), so `mvgformer-train model=baseline` pre-trains
-# (or loads) the backbone, skips the fit, tests, and writes checkpoints/best.ckpt for
+# packaged pre-trained backbone by default, conf/pretrain), so `mvgformer-train model=baseline`
+# loads (or pre-trains) the backbone, skips the fit, tests, and writes checkpoints/best.ckpt for
 # mvgformer-eval / mvgformer-suite / mvgformer-compare.
 defaults:
   - backbone@net.backbone: pose_resnet_cpu

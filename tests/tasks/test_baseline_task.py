@@ -22,7 +22,7 @@ def test_baseline_trains_nothing_tests_and_writes_an_evaluable_checkpoint(tmp_pa
     metrics, _ = train_task.train(cfg)
     assert metrics["train/global_step"] == 0
     assert {"test/CMU0/ap25", "test/CMU0/mpjpe", "test/CMU0/recall500"} <= set(metrics)
-    assert metrics["objective"] == metrics["test/CMU0/ap25"]
+    assert metrics["objective"] == metrics["test/CMU0/mpjpe"]  # the monitored metric (nothing was fit)
     ckpt_path = out / "checkpoints" / "best.ckpt"
     ckpt = load_checkpoint(ckpt_path)
     assert ckpt["hyper_parameters"]["net"]["_target_"] == "mvgformer.baseline.GeometricBaseline"

@@ -41,14 +41,25 @@ def test_the_default_train_config_is_the_cpu_main_job(tmp_path):
     assert cfg.trainer.accelerator == "cpu" and cfg.trainer.devices == 2  # 2 CPU processes (gloo)
     assert cfg.trainer.strategy.process_group_backend == "gloo"
     assert cfg.data.train._target_.endswith("SyntheticMultiViewDataset") and cfg.data.train.cameras == "CMU0"
-    assert cfg.val_set == "CMU0" and cfg.monitor == "val/CMU0/ap25" and cfg.optimized_metric == "val/CMU0/ap25"
-    assert cfg.callbacks.model_checkpoint.monitor == "val/CMU0/ap25"
-    assert cfg.pretrain.enabled and cfg.model.net.backbone.frozen
+    assert cfg.val_set == "CMU0" and cfg.monitor == "val/CMU0/mpjpe" and cfg.optimized_metric == "val/CMU0/mpjpe"
+    assert cfg.callbacks.model_checkpoint.monitor == "val/CMU0/mpjpe" and cfg.callbacks.model_checkpoint.mode == "min"
+    assert cfg.pretrain.packaged and not cfg.pretrain.weights and cfg.model.net.backbone.frozen  # the packaged backbone
     datamodule, model, callbacks, loggers = _instantiate_train_parts(cfg)
     trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers)
     assert trainer.max_epochs == cfg.trainer.max_epochs
     assert {type(c).__name__ for c in callbacks} >= {"ModelCheckpoint", "TQDMProgressBar"}
     assert "CSVLogger" in {type(l).__name__ for l in loggers}
+
+
+def test_the_checkpoint_mode_and_sweep_direction_follow_the_monitored_metric(tmp_path):
+    paper = compose_cfg("train", ["experiment=paper", "trainer=cpu"], tmp_path / "run")
+    assert (paper.monitor, paper.callbacks.model_checkpoint.mode) == ("val/CMU0/ap25", "max")  # published
+    for metric, mode in (("map", "max"), ("ap100", "max"), ("recall500", "max"), ("mpjpe", "min")):
+        cfg = compose_cfg("train", [f"monitor_metric={metric}"], tmp_path / "run")
+        assert cfg.monitor == f"val/CMU0/{metric}" and cfg.callbacks.model_checkpoint.mode == mode, metric
+    if _has("hydra_plugins.hydra_optuna_sweeper"):
+        cfg = compose_cfg("train", ["hydra/sweeper=optuna_ap"], tmp_path / "run")
+        assert cfg.hydra.sweeper.direction == "minimize"
 
 
 @pytest.mark.parametrize("experiment", _names("experiment"))

@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 import math
 
+import pytest
+
 from .conftest import EVAL_TINY, TINY, compose_cfg, run_cli
 
 
@@ -23,7 +25,7 @@ def test_a_sweep_writes_a_summary_and_survives_a_failing_job(tmp_path):
     for share in ("false", "true"):
         ok, bad = by[(share, "mlp")], by[(share, "bogus")]
         assert ok["status"] == "ok" and not math.isnan(float(ok["objective"]))
-        assert float(ok["test/CMU0/mpjpe"]) > 0 and ok["best/val/CMU0/ap25"] != ""
+        assert float(ok["test/CMU0/mpjpe"]) > 0 and ok["best/val/CMU0/mpjpe"] != ""
         assert bad["status"] == "failed" and "fusion must be one of" in bad["error"] and bad["objective"] == ""
         assert (sweep / bad["job"] / "error.json").is_file()
         assert (sweep / ok["job"] / "checkpoints" / "best.ckpt").is_file()
@@ -44,3 +46,22 @@ def test_a_sweep_writes_a_summary_and_survives_a_failing_job(tmp_path):
     # the in_domain suite has one of views_chart_sets (CMU0, 5 cameras): one point per line
     assert sorted(p.name for p in out.glob("comparison_views_*.png")) == [
         "comparison_views_ap150.png", "comparison_views_ap25.png", "comparison_views_mpjpe.png"]
+
+
+def test_the_monitored_metric_ranks_two_jobs_whose_results_differ(tmp_path):
+    """The best checkpoint is chosen on val MPJPE (lower is better) and the sweeper gets it back:
+    two jobs with different learning rates return different objectives, each its best epoch's."""
+    logs = tmp_path / "logs"
+    result = run_cli("train", ["-m", "model.optim.lr=1e-3,5e-2", *TINY, "trainer.max_epochs=2", f"paths.log_dir={logs}"],
+                     cwd=tmp_path, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    (sweep,) = list((logs / "train" / "multiruns" / "adhoc").iterdir())
+    rows = list(csv.DictReader((sweep / "summary.csv").open()))
+    assert len(rows) == 2 and all(r["status"] == "ok" for r in rows)
+    objectives = [float(r["objective"]) for r in rows]
+    assert objectives[0] != objectives[1]
+    for row, objective in zip(rows, objectives):
+        assert objective == float(row["best/val/CMU0/mpjpe"])
+        epochs = [float(r["val/CMU0/mpjpe"]) for r in csv.DictReader(next((sweep / row["job"] / "csv").rglob("metrics.csv")).open())
+                  if r.get("val/CMU0/mpjpe")]
+        assert len(epochs) == 2 and objective == pytest.approx(min(epochs))  # mode min: the lower epoch

@@ -31,7 +31,7 @@ def test_a_run_killed_mid_epoch_resumes_to_the_same_end(tmp_path):
     assert single_run_dir(logs) == run  # resumed in place
     metrics = read_metrics(run)
     assert metrics["train/global_step"] == 12 and metrics["train/epochs"] == 2
-    assert metrics["objective"] == metrics["best/val/CMU0/ap25"]
+    assert metrics["objective"] == metrics["best/val/CMU0/mpjpe"]
     for key in ("test/CMU0/ap25", "test/CMU0/ap100", "test/CMU0/recall500"):
         assert metrics[key] == pytest.approx(reference[key], abs=0.15), key
     assert metrics["test/CMU0/mpjpe"] == pytest.approx(reference["test/CMU0/mpjpe"], rel=0.1)

@@ -31,7 +31,7 @@ def test_training_tests_the_best_checkpoint_and_returns_its_metric(trained_run):
     assert metrics["train/global_step"] == 12 and metrics["train/epochs"] == 2  # 6 frames x 2 epochs
     for name in ("ap25", "ap50", "ap100", "ap150", "map", "mpjpe", "recall500"):
         assert f"test/CMU0/{name}" in metrics
-    assert metrics["objective"] == metrics["best/val/CMU0/ap25"]
+    assert metrics["objective"] == metrics["best/val/CMU0/mpjpe"]
     assert (trained_run / "checkpoints" / "best.ckpt").is_file()
     assert (trained_run / "checkpoints" / "last.ckpt").is_file()
     assert list((trained_run / "csv").glob("version_*/metrics.csv"))
@@ -87,11 +87,11 @@ def test_pretraining_takes_its_own_number_of_fresh_frames(tmp_path):
 
     from mvgformer.tasks.pretrain import cache_key, pretrain_dataset
 
-    cfg = compose_cfg("train", [], tmp_path)
+    cfg = compose_cfg("train", ["pretrain=scratch"], tmp_path)
     assert cfg.data.train.num_frames == 1600  # the decoder's frames
     assert pretrain_dataset(cfg.pretrain)["num_frames"] == cfg.pretrain.num_frames == 5000
     assert cfg.data.train.num_frames == 1600  # untouched
-    cfg2 = compose_cfg("train", ["pretrain.num_frames=null"], tmp_path)
+    cfg2 = compose_cfg("train", ["pretrain=scratch", "pretrain.num_frames=null"], tmp_path)
     assert pretrain_dataset(cfg2.pretrain)["num_frames"] == 1600
     from mvgformer.tasks.common import plain
 
@@ -107,7 +107,7 @@ def test_the_sweeps_reuse_the_main_jobs_cached_backbone(tmp_path, monkeypatch):
     import mvgformer.tasks.pretrain as pretrain_mod
     from mvgformer.model import PoseResNet
 
-    cache = ["paths.cache_dir=" + str(tmp_path / "cache")]
+    cache = ["paths.cache_dir=" + str(tmp_path / "cache"), "pretrain=scratch"]
     cfg = compose_cfg("train", cache, tmp_path / "run")
     backbone = {k: v for k, v in cfg.model.net.backbone.items() if k != "_target_"}
     fake = {"state_dict": PoseResNet(**backbone).state_dict(), "loss": 0.0, "steps": 0, "time_s": 0.0}
@@ -152,7 +152,7 @@ def test_loader_and_thread_settings_stay_out_of_the_cache_key_and_auto_precision
     monkeypatch.setattr(pretrain_mod, "pretrain_backbone", stop)
     monkeypatch.setattr(pretrain_mod, "cache_key", lambda b, p: keys.append(p) or ("k", {}))
     for extra in (["pretrain.num_workers=0"], ["pretrain.num_workers=1", "pretrain.num_threads=2"]):
-        cfg = compose_cfg("train", ["paths.cache_dir=" + str(tmp_path / "c"), "pretrain.precision=auto"] + extra,
+        cfg = compose_cfg("train", ["paths.cache_dir=" + str(tmp_path / "c"), "pretrain=scratch", "pretrain.precision=auto"] + extra,
                           tmp_path / "run")
         with pytest.raises(Stop):
             ensure_backbone(cfg, tmp_path / "run")

@@ -1,12 +1,13 @@
 # @package hydra.sweeper
-# Optional Optuna sweeper (pip install hydra-optuna-sweeper): maximises what mvgformer-train
-# returns (the best checkpoint's val/<val_set>/ap25). Failed jobs return NaN (an Optuna failure).
+# Optional Optuna sweeper (pip install hydra-optuna-sweeper): optimises what mvgformer-train
+# returns (the best checkpoint's val/<val_set>/<monitor_metric>), in the direction of its mode
+# (minimise MPJPE, maximise AP). Failed jobs return NaN (an Optuna failure).
 #
 #   mvgformer-train -m hydra/sweeper=optuna_ap hydra.sweeper.n_trials=20
 defaults:
   - optuna
 
-direction: maximize
+direction: ${mvgformer.direction:${monitor_mode}}
 study_name: mvgformer
 storage: null
 n_trials: 20

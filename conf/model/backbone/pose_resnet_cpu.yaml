@@ -1,5 +1,5 @@
 # The CPU-scale PoseResNet (mvgformer.model.PoseResNet) shared by conf/model/mvgformer.yaml and
-# conf/model/baseline.yaml, so the two share one cached heatmap pre-training (conf/pretrain).
+# conf/model/baseline.yaml, so the two share the packaged pre-trained backbone (conf/pretrain/packaged.yaml)
 # The published backbone (ResNet-50, width 64, 256-channel deconvolutions) is set by
 # conf/model/mvgformer_paper.yaml.
 _target_: mvgformer.model.PoseResNet

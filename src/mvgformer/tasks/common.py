@@ -62,7 +62,19 @@ def resume_run_dir(ckpt_path: Optional[str], default: str) -> str:
     return str(default)
 
 
+LOWER_IS_BETTER = ("mpjpe",)  # evaluation metrics to minimise; every other (ap*, map, recall*, pcp*) is maximised
+
+
+def metric_mode(metric: str) -> str:
+    """``min`` for a metric where lower is better (``val/CMU0/mpjpe``, ``mpjpe``), else ``max``."""
+    return "min" if str(metric).rsplit("/", 1)[-1] in LOWER_IS_BETTER else "max"
+
+
 def _register_resolvers() -> None:
+    if not OmegaConf.has_resolver("mvgformer.mode"):  # the ModelCheckpoint mode of a metric
+        OmegaConf.register_new_resolver("mvgformer.mode", metric_mode)
+    if not OmegaConf.has_resolver("mvgformer.direction"):  # the Optuna direction of a mode
+        OmegaConf.register_new_resolver("mvgformer.direction", lambda mode: {"min": "minimize"}.get(mode, "maximize"))
     if not OmegaConf.has_resolver("mvgformer.root"):
         OmegaConf.register_new_resolver("mvgformer.root", lambda: str(repo_root()))
     if not OmegaConf.has_resolver("mvgformer.run_dir"):

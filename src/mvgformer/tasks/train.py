@@ -2,7 +2,7 @@
 
 A Hydra app on ``conf/train.yaml``. Steps: backbone weights (cached pre-training, see
 :mod:`.pretrain`), seed, data / model / callbacks / loggers / trainer from the config, fit,
-test the best checkpoint (``val/<val_set>/ap25``) on every evaluation set, ``metrics.json``
+test the best checkpoint (``val/<val_set>/<monitor_metric>``, MPJPE by default) on every evaluation set, ``metrics.json``
 (a flat dict: ``test/<set>/<metric>``, ``best/<monitor>``, ``objective``, timings), and the
 optimised metric (the best checkpoint's, by default) returned to a sweeper.
 
