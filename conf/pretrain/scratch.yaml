@@ -5,6 +5,7 @@
 enabled: true
 cache: true              # reuse / write the cache; false: pre-train into the run directory
 weights: null            # a backbone state dict to load instead (e.g. published PoseResNet-50 weights)
+init: null               # a backbone state dict to start the pre-training from (null: random init)
 lr: 5.0e-3               # the peak rate of the one-cycle schedule
 schedule: onecycle       # onecycle | constant
 foreground_weight: 0.0   # > 0 weights squared errors by 1 + w * target (10 localises sooner but gives

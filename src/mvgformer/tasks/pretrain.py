@@ -195,6 +195,10 @@ def pretrain_backbone(backbone: Mapping[str, Any], pre: DictConfig, output_dir: 
                                     schedule=str(pre.get("schedule", "constant")), total_steps=int(pre.max_steps),
                                     foreground_weight=float(pre.get("foreground_weight", 0.0)),
                                     channels_last=bool(pre.get("channels_last", False)))
+    if pre.get("init"):  # continue from earlier weights (e.g. the packaged backbone)
+        from .checkpoint import load_module_weights
+
+        load_module_weights(module.backbone, read_backbone_weights(Path(str(pre.init))), f"pretrain.init={pre.init}")
     trainer = L.Trainer(
         max_steps=int(pre.max_steps), max_epochs=-1, accelerator=str(pre.get("accelerator", "auto")), devices=1,
         precision=pretrain_precision(pre), logger=CSVLogger(str(output_dir), name="pretrain"),
