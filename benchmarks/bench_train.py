@@ -11,6 +11,9 @@ the losses, the backward pass and the optimiser step (ms per frame)::
 
     python benchmarks/bench_train.py breakdown --batch 1 4
 
+Run it on an older checkout with ``PYTHONPATH=/tmp/old/src python benchmarks/bench_train.py
+breakdown`` (its code, this script).
+
 ``e2e``: real ``mvgformer-train`` runs (rendering in the loop, Lightning, DDP for 2 processes)
 of one or several checkouts, timed by the StepTimer callback (benchmarks/step_timer.py) from
 the 4th training batch to the last, validation excluded; frames per second over all processes.
@@ -37,7 +40,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 
 
-def breakdown(batches, steps: int) -> None:
+def breakdown(batches, steps: int, weights: str = None) -> None:
     import torch
     from hydra import compose, initialize_config_dir
     from hydra.utils import instantiate
@@ -49,7 +52,7 @@ def breakdown(batches, steps: int) -> None:
     from mvgformer.lit import _num_persons
     from mvgformer.model import assign, layer_losses, total_loss
     from mvgformer.tasks.common import conf_dir
-    from mvgformer.tasks.pretrain import PACKAGED_BACKBONE, read_backbone_weights
+    from mvgformer.tasks.pretrain import read_backbone_weights
 
     torch.set_num_threads(1)
     T = collections.defaultdict(float)
@@ -77,8 +80,8 @@ def breakdown(batches, steps: int) -> None:
     datamodule.setup("fit")
     ds = datamodule.train_set
     module = instantiate(cfg.model, eval_sets=datamodule.eval_set_names)
-    if PACKAGED_BACKBONE.is_file():
-        module.net.backbone.load_state_dict(read_backbone_weights(PACKAGED_BACKBONE))
+    if weights and Path(weights).is_file():
+        module.net.backbone.load_state_dict(read_backbone_weights(Path(weights)))
     module.train()
     opt = torch.optim.Adam([p for p in module.parameters() if p.requires_grad], lr=1e-3)
     k = module.assign_cfg["k"]
@@ -203,6 +206,7 @@ def main() -> None:
     b = sub.add_parser("breakdown")
     b.add_argument("--batch", type=int, nargs="+", default=[1, 4])
     b.add_argument("--steps", type=int, default=6)
+    b.add_argument("--weights", default=str(ROOT / "src/mvgformer/resources/backbones/pose_resnet_cpu.pt"))
     e = sub.add_parser("e2e")
     e.add_argument("--repo", nargs="+", default=[str(ROOT)])
     e.add_argument("--batch", type=int, nargs="+", default=[1])
@@ -212,7 +216,7 @@ def main() -> None:
     e.add_argument("overrides", nargs="*", help="more mvgformer-train overrides for every run")
     a = ap.parse_args()
     if a.mode == "breakdown":
-        breakdown(a.batch, a.steps)
+        breakdown(a.batch, a.steps, a.weights)
     else:
         e2e(a.repo, a.batch, a.procs, a.frames, a.weights, a.overrides)
 
