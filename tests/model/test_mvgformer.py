@@ -149,3 +149,25 @@ def test_bad_options_raise():
         tiny_model(fusion="max")
     with pytest.raises(ValueError, match="query_init"):
         tiny_model(query_init="random")
+
+
+@pytest.mark.parametrize("precision", ["32", "bf16"])
+def test_the_frozen_backbone_fast_path_matches_the_plain_forward(precision):
+    """A frozen backbone runs channels-last (and optionally in bf16) without gradients: the same
+    features as the plain float32 NCHW forward, to rounding (bf16: about 1 % of their range)."""
+    model = tiny_model(backbone_precision=precision)
+    model.backbone.frozen = True
+    model.eval()
+    images = torch.randn(1, 2, 3, 64, 96)
+    with torch.no_grad():
+        raw, _ = model.backbone(images.flatten(0, 1))  # before the layout switch
+        plain = [proj(f) for proj, f in zip(model.input_proj, raw)]
+        fast = model.features(images)
+    tol = 1e-5 if precision == "32" else 2e-2
+    for p, f in zip(plain, fast):
+        assert f.dtype == torch.float32 and not f.requires_grad
+        assert (f - p).abs().max() <= tol * p.abs().max(), precision
+        if precision == "bf16":
+            assert (f - p).abs().max() > 0  # it did run in bfloat16
+    with pytest.raises(ValueError, match="backbone_precision"):
+        tiny_model(backbone_precision="fp8")
