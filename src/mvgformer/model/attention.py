@@ -1,7 +1,10 @@
 """Projective attention: deformable multi-level sampling around each joint's projection.
 
-Pure PyTorch, batched over views, heads and points with one sampling call per feature level
-(bilinear sampling as a fused weighted gather, :mod:`.sampling`). Following ``mvgformer-reference.md`` section 1.4 B: the raw feature at the
+Pure PyTorch, batched over views, heads and points with one sampling call per feature level:
+at inference a fused weighted gather over feature rows (:mod:`.sampling`), which touches only
+the queries left after filtering; with gradients (training) ``F.grid_sample`` on the projected
+value maps, whose fused backward is several times cheaper on the CPU than the gather's
+(docs/performance.md). Both compute the same function. Following ``mvgformer-reference.md`` section 1.4 B: the raw feature at the
 reference point of each level is added to the query and fed to the offset / weight predictors;
 those are ``Linear(C, heads * points * 2)`` and ``Linear(C, heads * points)`` applied to each
 level's input and then re-read as (heads, levels, points) — the published layout, reproduced so

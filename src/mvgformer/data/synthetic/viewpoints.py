@@ -11,8 +11,11 @@ A 2D backbone that is to serve any camera arrangement should not learn one rig's
   point, roll and lens distortion all drawn at random.
 
 Frame ``i`` is frame ``i // S`` of source ``i % S`` (S sources), so any run of S consecutive
-frames visits every source once. Each source has its own dataset seed, hence its own room
-texture and people. Every sample has ``views`` views, so they batch like any other samples.
+frames visits every source once. Source ``s`` of a mix with seed ``k`` renders the scenes of
+dataset seed ``1000 k + s`` (its own room texture and people; a scene depends on the seed and
+the rig, not on the cameras), so ``k = 1`` would show the people of the evaluation seed 1000
+(conf/data/synthetic.yaml) from other viewpoints: use 0 or >= 2. Every sample has ``views``
+views, so they batch like any other samples.
 """
 from __future__ import annotations
 
