@@ -7,7 +7,7 @@ devices: 1
 num_nodes: 1
 strategy: auto
 precision: 32-true
-max_epochs: 1                # the CPU main job (conf/data/synthetic_cpu.yaml's 1600 frames, once)
+max_epochs: 1                # the CPU main job (conf/data/synthetic_cpu.yaml's 4800 frames, once)
 min_epochs: 1
 max_steps: -1
 limit_train_batches: null

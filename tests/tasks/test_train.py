@@ -88,11 +88,11 @@ def test_pretraining_takes_its_own_number_of_fresh_frames(tmp_path):
     from mvgformer.tasks.pretrain import cache_key, pretrain_dataset
 
     cfg = compose_cfg("train", ["pretrain=scratch"], tmp_path)
-    assert cfg.data.train.num_frames == 1600  # the decoder's frames
+    assert cfg.data.train.num_frames == 4800  # the decoder's frames
     assert pretrain_dataset(cfg.pretrain)["num_frames"] == cfg.pretrain.num_frames == 5000
-    assert cfg.data.train.num_frames == 1600  # untouched
+    assert cfg.data.train.num_frames == 4800  # untouched
     cfg2 = compose_cfg("train", ["pretrain=scratch", "pretrain.num_frames=null"], tmp_path)
-    assert pretrain_dataset(cfg2.pretrain)["num_frames"] == 1600
+    assert pretrain_dataset(cfg2.pretrain)["num_frames"] == 4800
     from mvgformer.tasks.common import plain
 
     assert cache_key(plain(cfg.model.net.backbone), plain(cfg.pretrain))[0] != \
