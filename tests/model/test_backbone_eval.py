@@ -25,3 +25,10 @@ def test_refined_maxima_of_gaussians_recover_sub_pixel_positions_and_offsets():
     assert abs(err[1] - 5.0) < 0.02
     none = joint_errors(hm, poses, torch.zeros_like(vis), stride)  # nothing visible
     assert none.shape == (0,)
+    # a joint whose window lies off the map is not scored; one whose window crosses the corner is
+    far = poses.clone()
+    far[0, 0, 0] = torch.tensor([-100.0, -100.0])
+    hm[0, 2] = _gaussian(h, w, 1.3, 1.2)
+    far[0, 0, 2] = torch.tensor([1.8 * stride - 0.5, 1.7 * stride - 0.5])  # heatmap pixel (1.3, 1.2)
+    err = joint_errors(hm, far, vis, stride)
+    assert err.shape == (2,) and abs(err[0] - 5.0) < 0.02 and err[1] < 0.02

@@ -8,6 +8,15 @@ import torch.nn.functional as F
 from torch import Tensor
 
 
+def log_parabola_step(lo: Tensor, c: Tensor, hi: Tensor) -> Tensor:
+    """Sub-pixel offset, in [-0.5, 0.5] pixels, of the vertex of the parabola through the log
+    heatmap values ``lo``, ``c``, ``hi`` at -1, 0, +1 (exact for a Gaussian peak); 0 where
+    ``c`` is not a strict maximum of the three. Any matching shapes."""
+    denom = lo + hi - 2 * c  # <= 0 at a maximum
+    step = torch.where(denom < -1e-6, 0.5 * (lo - hi) / denom.clamp(max=-1e-6), torch.zeros_like(c))
+    return step.clamp(-0.5, 0.5)
+
+
 @torch.no_grad()
 def heatmap_peaks(heatmaps: Tensor, stride: float, threshold: float = 0.2, max_peaks: int = 8,
                   window: int = 3) -> Tuple[Tensor, Tensor, Tensor]:
@@ -46,11 +55,7 @@ def heatmap_peaks(heatmaps: Tensor, stride: float, threshold: float = 0.2, max_p
         return pad.gather(-1, (y + 1 + dy) * (W + 2) + (x + 1 + dx))
 
     c = at(0, 0)
-    subpix = []
-    for lo, hi in ((at(0, -1), at(0, 1)), (at(-1, 0), at(1, 0))):
-        denom = lo + hi - 2 * c  # <= 0 at a maximum
-        step = torch.where(denom < -1e-6, 0.5 * (lo - hi) / denom.clamp(max=-1e-6), torch.zeros_like(c))
-        subpix.append(step.clamp(-0.5, 0.5))
+    subpix = [log_parabola_step(lo, c, hi) for lo, hi in ((at(0, -1), at(0, 1)), (at(-1, 0), at(1, 0)))]
     xy = torch.stack([x.float() + subpix[0], y.float() + subpix[1]], -1)  # heatmap pixels
     uv = (xy + 0.5) * stride - 0.5  # heatmap pixel centres -> input pixels
     return uv, score, valid

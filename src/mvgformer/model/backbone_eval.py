@@ -15,24 +15,14 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from ..baseline.peaks import log_parabola_step
+
 # the evaluation views of the packaged backbone: every rig it must serve (rig, arrangement)
 CHECK_SETS: Dict[str, tuple] = {
     "CMU0": ("panoptic", "CMU0"), "CMU1": ("panoptic", "CMU1"), "CMU2": ("panoptic", "CMU2"),
     "CMU3": ("panoptic", "CMU3"), "CMU4": ("panoptic", "CMU4"), "shelf": ("shelf", None), "campus": ("campus", None),
 }
 CHECK_SEED = 777_777  # a dataset seed no pre-training uses
-
-
-def _refine(hm: Tensor, x: int, y: int) -> tuple:
-    """Sub-pixel offsets (dx, dy) of the maximum at (x, y) of a (H, W) heatmap, each in [-0.5, 0.5]."""
-    H, W = hm.shape
-    logh = hm.clamp(min=1e-6).log()
-    steps = []
-    for lo, hi in (((y, max(x - 1, 0)), (y, min(x + 1, W - 1))), ((max(y - 1, 0), x), (min(y + 1, H - 1), x))):
-        a, b, c = float(logh[lo]), float(logh[hi]), float(logh[y, x])
-        denom = a + b - 2.0 * c
-        steps.append(float(np.clip(0.5 * (a - b) / denom, -0.5, 0.5)) if denom < -1e-6 else 0.0)
-    return steps[0], steps[1]
 
 
 @torch.no_grad()
@@ -46,22 +36,34 @@ def joint_errors(heatmaps: Tensor, poses_2d: Tensor, visible: Tensor, stride: fl
         stride: input pixels per heatmap pixel.
         radius: half-size of the search window, heatmap pixels.
     Returns:
-        (N,) errors of the N visible joints.
+        (N,) errors of the N visible joints whose window overlaps the heatmap.
     """
     V, J, h, w = heatmaps.shape
-    errors = []
-    for v, p, j in visible.nonzero().tolist():
-        g = poses_2d[v, p, j]
-        cx, cy = (int(round(c)) for c in ((g + 0.5) / stride - 0.5).tolist())  # heatmap pixel of the truth
-        x0, x1, y0, y1 = max(cx - radius, 0), min(cx + radius + 1, w), max(cy - radius, 0), min(cy + radius + 1, h)
-        if x0 >= x1 or y0 >= y1:
-            continue
-        win = heatmaps[v, j, y0:y1, x0:x1]
-        yy, xx = divmod(int(win.argmax()), win.shape[1])
-        dx, dy = _refine(heatmaps[v, j].float(), xx + x0, yy + y0)
-        pred = torch.tensor([(xx + x0 + dx + 0.5) * stride - 0.5, (yy + y0 + dy + 0.5) * stride - 0.5])
-        errors.append(float((pred - g.float()).norm()))
-    return np.asarray(errors)
+    v, p, j = visible.nonzero(as_tuple=True)  # (N,) each
+    truth = poses_2d[v, p, j].to(heatmaps.dtype)  # (N, 2)
+    centre = torch.round((truth + 0.5) / stride - 0.5).long()  # (N, 2) heatmap pixel of the truth
+    offsets = torch.arange(-radius, radius + 1)
+    xs, ys = centre[:, :1] + offsets, centre[:, 1:] + offsets  # (N, K) window columns / rows
+    inside = ((ys >= 0) & (ys < h))[:, :, None] & ((xs >= 0) & (xs < w))[:, None, :]  # (N, K, K)
+    maps = heatmaps[v, j]  # (N, h, w)
+    rows = maps.gather(1, ys.clamp(0, h - 1)[:, :, None].expand(-1, -1, w))  # (N, K, w)
+    win = rows.gather(2, xs.clamp(0, w - 1)[:, None, :].expand(-1, len(offsets), -1))  # (N, K, K)
+    win = win.masked_fill(~inside, float("-inf")).flatten(1)  # row-major, as the window reads
+    keep = inside.flatten(1).any(1)
+    best = win.argmax(1)  # the first maximum
+    K = len(offsets)
+    x = xs.gather(1, (best % K)[:, None])[:, 0]  # (N,)
+    y = ys.gather(1, (best // K)[:, None])[:, 0]
+    logh = maps.clamp(min=1e-6).log()
+    n = torch.arange(len(v))
+
+    def at(dy: int, dx: int) -> Tensor:  # the log heatmap next to the maximum, clamped to the map
+        return logh[n, (y + dy).clamp(0, h - 1), (x + dx).clamp(0, w - 1)]
+
+    c = at(0, 0)
+    dx, dy = log_parabola_step(at(0, -1), c, at(0, 1)), log_parabola_step(at(-1, 0), c, at(1, 0))
+    pred = (torch.stack([x + dx, y + dy], -1) + 0.5) * stride - 0.5  # (N, 2) input pixels
+    return (pred - truth).norm(dim=-1)[keep].double().numpy()
 
 
 @torch.no_grad()

@@ -60,6 +60,8 @@ def packaged_backbone(backbone: Mapping[str, Any], path: Path = PACKAGED_BACKBON
             f"pretrain=scratch to pre-train this backbone, pretrain.weights=FILE for your own weights, or "
             f"pretrain=none to keep its initial weights")
     return path
+
+
 # pre-training settings that do not change the weights (left out of the cache key)
 _NOT_IN_KEY = ("enabled", "cache", "weights", "packaged", "progress_bar", "log_every_n_steps", "accelerator", "num_workers",
                "num_threads")
@@ -154,10 +156,12 @@ def pretrain_precision(pre: Mapping[str, Any]) -> str:
     precision = str(pre.get("precision", "32-true"))
     if precision != "auto":
         return precision
+    from ..model.mvgformer import native_bf16
+
     accelerator = str(pre.get("accelerator", "auto"))
     if accelerator in ("gpu", "cuda") or (accelerator == "auto" and torch.cuda.is_available()):
-        return "bf16-mixed" if torch.cuda.is_available() and torch.cuda.is_bf16_supported() else "32-true"
-    return "bf16-mixed" if torch.ops.mkldnn._is_mkldnn_bf16_supported() else "32-true"
+        return "bf16-mixed" if torch.cuda.is_available() and native_bf16(torch.device("cuda")) else "32-true"
+    return "bf16-mixed" if native_bf16(torch.device("cpu")) else "32-true"
 
 
 def pretrain_dataset(pre: Mapping[str, Any]) -> Dict[str, Any]:

@@ -23,6 +23,7 @@ import math
 from typing import List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
+import torch
 from torch.utils.data import Dataset
 
 from ...geometry import Camera, CaptureSpace, Rig, load_rig
@@ -149,5 +150,5 @@ class ViewpointMixDataset(Dataset):
             raise IndexError(f"frame {index} out of range [0, {self.num_frames})")
         s = index % len(self.sources)
         sample = self.sources[s][index // len(self.sources)]
-        sample["frame_index"] = sample["frame_index"] * 0 + index  # unique over the mix
+        sample["frame_index"] = torch.tensor(index, dtype=torch.int64)  # unique over the mix
         return sample
