@@ -24,14 +24,13 @@ import argparse
 import numpy as np
 import torch
 
-from mvgformer.data import SyntheticMultiViewDataset
+from _testset import in_domain_frames
 from mvgformer.data.collate import collate_samples
 from mvgformer.lit import MVGFormerModule
 from mvgformer.model import assign
 from mvgformer.model.geometry_module import project_to_views, triangulate_from_views
 from mvgformer.model.queries import grid_anchors, noisy_gt_anchors
 from mvgformer.tasks.checkpoint import load_checkpoint
-from mvgformer.tasks.eval import training_input_size, training_space
 
 CAMS = ("K", "R", "t", "dist", "image_size", "affine")
 
@@ -48,17 +47,8 @@ def main() -> None:
     module = MVGFormerModule(**ckpt["hyper_parameters"])
     module.load_state_dict(ckpt["state_dict"])
     module.eval()
-    _, space = training_space(ckpt)
-    W, H = training_input_size(ckpt) or (320, 192)
-    ds = SyntheticMultiViewDataset(
-        rig="panoptic",
-        cameras="CMU0",
-        num_frames=a.frames,
-        seed=a.seed,
-        input_size=[W, H],
-        scene={"max_people": 5},
-        space=space,
-    )
+    ds = in_domain_frames(ckpt, a.frames, a.seed)
+    W, H = ds.input_size
     bb = module.net.backbone
     e_vis, e_occ, oracle = [], [], []
     layers = module.net.N

@@ -1,7 +1,7 @@
 """Markdown tables for docs/results.md from the outputs of benchmarks/study.sh.
 
 Reads ``<study>/compare/metrics.json`` (mvgformer-compare of the three methods on the
-generalization suite) and the two sweeps' ``summary.csv``, and prints the tables with the
+generalization suite) and the sweeps' ``summary.csv`` (queries, layers, KNN), and prints the tables with the
 paper's numbers (docs/protocol.md section 5) beside ours.
 
     python benchmarks/results_tables.py outputs/study
@@ -41,6 +41,7 @@ PAPER_MAP = {
 PAPER_PCP = {"shelf": 87.9, "campus": 58.1}
 PAPER_QUERIES = {128: 77.9, 256: 86.8, 512: 90.7, 1024: 92.3, 1280: 92.0}
 PAPER_LAYERS = {1: 5.2, 2: 79.2, 3: 88.6, 4: 92.3, 5: 91.0}
+PAPER_KNN = {1: 86.0, 2: 87.0, 3: 90.5, 4: 91.4, 5: 92.3, 6: 90.8}
 VIEWS = {
     "CMU0ex3": 3,
     "CMU0ex4": 4,
@@ -53,6 +54,7 @@ VIEWS = {
     "CMU4": 5,
     "shelf": 5,
     "campus": 3,
+    "user_rig": 5,
 }
 
 
@@ -104,6 +106,7 @@ def sweep_table(path: Path, key: str, paper: Dict[int, float]) -> str:
             fmt(g("test/CMU0/ap25")),
             fmt(g("test/CMU0/ap100")),
             fmt(g("test/CMU0/ap150")),
+            fmt(g("test/CMU0/map")),
             fmt(g("test/CMU0/mpjpe"), pct=False),
             fmt(g("test/CMU0/recall500")),
         ]
@@ -111,7 +114,9 @@ def sweep_table(path: Path, key: str, paper: Dict[int, float]) -> str:
             row.append(str(paper.get(int(r[key]), "-")))
         out.append(row)
     header = [key.split(".")[-1]] + (["per m2"] if queries else [])
-    header += ["status", "AP25", "AP100", "AP150", "MPJPE mm", "Recall@500"] + ([] if queries else ["paper AP25"])
+    header += ["status", "AP25", "AP100", "AP150", "mAP", "MPJPE mm", "Recall@500"] + (
+        [] if queries else ["paper AP25"]
+    )
     text = table(header, out)
     if queries:
         text += "\n\nPaper (8 x 8 m grid): " + ", ".join(
@@ -127,7 +132,7 @@ def main(study: Path) -> None:
         method_table(
             m,
             ["CMU0ex3", "CMU0ex4", "CMU0", "CMU0ex6", "CMU0ex7"],
-            ["ap25", "ap150", "mpjpe"],
+            ["ap25", "ap100", "map", "mpjpe"],
             {"AP25": PAPER_AP25, "mAP": PAPER_MAP},
         )
     )
@@ -136,15 +141,18 @@ def main(study: Path) -> None:
         method_table(
             m,
             ["CMU0", "CMU1", "CMU2", "CMU3", "CMU4"],
-            ["ap25", "ap150", "mpjpe"],
+            ["ap25", "ap100", "map", "mpjpe"],
             {"AP25": PAPER_AP25, "mAP": PAPER_MAP},
         )
     )
     print("\n### Other rigs (Shelf, Campus)\n")
-    print(method_table(m, ["shelf", "campus"], ["pcp", "ap150", "mpjpe"], {"PCP": PAPER_PCP}))
+    print(method_table(m, ["shelf", "campus"], ["pcp", "ap100", "map", "mpjpe"], {"PCP": PAPER_PCP}))
+    print("\n### A rig given as a calibration file (docs/examples/user_rig.toml)\n")
+    print(method_table(m, ["user_rig"], ["ap25", "ap100", "map", "mpjpe"], {}))
     for name, key, paper in (
         ("queries", "model.net.num_queries", PAPER_QUERIES),
         ("layers", "model.net.num_layers", PAPER_LAYERS),
+        ("knn", "model.assignment.k", PAPER_KNN),
     ):
         path = study / f"sweep_{name}" / "summary.csv"
         if path.is_file():

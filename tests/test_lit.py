@@ -241,3 +241,53 @@ def test_gt_noise_anchors_are_drawn_once_for_the_assignment_and_the_network():
     m.training_step(batch, 0)
     assert len(draws) == 1 and len(seen) == 1
     assert torch.equal(seen[0], draws[0])  # the refined anchors are the assigned ones
+
+
+def test_quality_targets_change_only_the_last_layers_classification_term():
+    """Same weights, same frame: binary and quality targets give the same 3D / 2D terms and the
+    same classification terms in every layer but the last, whose quality term is the quality
+    focal loss on the targets exp(-e / tau) re-derived here from the pairs' output errors."""
+    import math
+
+    torch.manual_seed(0)
+    batch = collate_samples([_frames(1, size=(128, 64))[0]])
+    binary = MVGFormerModule(NET, assignment={"k": 2})
+    quality = MVGFormerModule(NET, assignment={"k": 2}, loss={"ce_target": "quality", "quality_tau": 150.0})
+    quality.load_state_dict(binary.state_dict())
+    logged = {}
+    for name, m in (("binary", binary), ("quality", quality)):
+        m.eval()  # no dropout (NET has none) and the same anchors: a deterministic forward
+        m.log = lambda *a, **k: None
+        m.log_dict = lambda d, **k: logged.setdefault(name, {k2: float(v) for k2, v in d.items()})
+        total = float(m.training_step(batch, 0).detach())
+        logged[name]["total"] = total
+    b, q = logged["binary"], logged["quality"]
+    assert b["train/loss_3d"] == pytest.approx(q["train/loss_3d"]) and b["train/loss_2d"] == pytest.approx(
+        q["train/loss_2d"]
+    )
+    assert b["train/loss_ce"] != pytest.approx(q["train/loss_ce"])
+    w = binary.loss_cfg["weights"]["loss_ce"]  # the layers' other terms are equal: only the last ce differs
+    diff = w * (q["train/loss_ce"] - b["train/loss_ce"])
+    assert q["total"] - b["total"] == pytest.approx(diff, abs=1e-6 * b["total"] + 1e-3 * abs(diff))
+    # the last layer's quality term from its outputs, re-derived in numpy
+    with torch.no_grad():
+        anchors = quality.net.initial_anchors(batch)
+        from mvgformer.model import assign
+
+        pairs = assign(anchors, batch["poses_3d"], batch["person_valid"], "knn", 2)
+        out = quality.net(batch, pairs, anchors=anchors)
+    last = out.layers[-1]
+    gt = batch["poses_3d"][0].numpy()
+    targets = np.zeros(last.logits.shape[1])
+    for r in range(out.pair_query.shape[1]):
+        if bool(out.pair_mask[0, r]):
+            e = np.linalg.norm(last.pair_poses_3d[0, r].numpy() - gt[int(out.pair_person[0, r])], axis=-1).mean()
+            qi = int(out.pair_query[0, r])
+            targets[qi] = max(targets[qi], math.exp(-e / 150.0))
+    logits = last.logits[0].numpy()  # (Q, 2)
+    p = 1 / (1 + np.exp(-logits))
+    t = np.stack([np.zeros_like(targets), targets], 1)
+    bce = -(t * np.log(p) + (1 - t) * np.log(1 - p))
+    qfl = bce * np.abs(t - p) ** 2 * np.where(t > 0, 0.25, 0.75)
+    num = float(batch["person_valid"].sum())
+    assert q["train/loss_ce"] == pytest.approx(qfl.sum() / num, rel=1e-4)

@@ -25,6 +25,8 @@ NET = {
     [
         ("loss", {"weight": {"loss_3d": 1.0}}, r"model.loss: unknown key\(s\) \['weight'\]"),
         ("loss", {"weights": {"loss_3": 1.0}}, r"model.loss.weights: unknown term\(s\) \['loss_3'\]"),
+        ("loss", {"ce_target": "soft"}, r"model.loss.ce_target: 'soft' is not one of \['binary', 'quality'\]"),
+        ("loss", {"quality_tau": 0}, r"model.loss.quality_tau: expected > 0"),
         ("optim", {"lr_": 1e-3}, r"model.optim: unknown key\(s\) \['lr_'\]"),
         ("optim", {"schedule": "cosine"}, r"model.optim.schedule: 'cosine' is not one of"),
         ("assignment", {"method": "greedy"}, r"model.assignment.method: 'greedy'"),

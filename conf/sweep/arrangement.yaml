@@ -7,7 +7,8 @@
 #
 # A multirun (hydra.mode: MULTIRUN, no -m needed); jobs in
 # <repo>/outputs/train/multiruns/arrangement/<time>/<job>, with summary.csv and summary.md there (one row
-# per job: overrides, objective = best val AP25, test metrics; failed jobs marked). Compare the
+# per job: overrides, objective = the best checkpoint's monitored metric (val MPJPE; AP25 under
+# experiment=paper), test metrics; failed jobs marked). Compare the
 # jobs' best checkpoints on a suite: mvgformer-compare multirun=<that directory> suite=generalization
 # Each job validates on its own arrangement (val_set follows data.train.cameras). The sets
 # below are synthetic (the frames of conf/data/synthetic.yaml's CMU0 test set, other cameras).

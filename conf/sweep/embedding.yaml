@@ -7,7 +7,8 @@
 #
 # A multirun (hydra.mode: MULTIRUN, no -m needed); jobs in
 # <repo>/outputs/train/multiruns/embedding/<time>/<job>, with summary.csv and summary.md there (one row
-# per job: overrides, objective = best val AP25, test metrics; failed jobs marked). Compare the
+# per job: overrides, objective = the best checkpoint's monitored metric (val MPJPE; AP25 under
+# experiment=paper), test metrics; failed jobs marked). Compare the
 # jobs' best checkpoints on a suite: mvgformer-compare multirun=<that directory> suite=generalization
 
 hydra:

@@ -115,8 +115,23 @@ class MVGFormerModule(L.LightningModule):
         positives = torch.zeros(B, Q, device=anchors.device)
         for b, (q, _) in enumerate(pairs):  # per sample
             positives[b, q] = 1.0
+        # quality targets on the last layer only: its scores rank the detections, while the earlier
+        # layers' scores decide the between-layer filtering and keep the published binary targets
+        tau = self.loss_cfg["quality_tau"] if self.loss_cfg["ce_target"] == "quality" else None
+        N = len(out.layers)
         per_layer = [
-            layer_losses(l, batch, out.pair_batch, out.pair_person, out.pair_mask, positives, num) for l in out.layers
+            layer_losses(
+                l,
+                batch,
+                out.pair_batch,
+                out.pair_person,
+                out.pair_mask,
+                positives,
+                num,
+                out.pair_query,
+                tau if i == N - 1 else None,
+            )
+            for i, l in enumerate(out.layers)
         ]
         losses = total_loss(per_layer, self.loss_cfg["weights"], self.loss_cfg["layer_weighting"])
         bs = batch["images"].shape[0]

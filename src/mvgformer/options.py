@@ -53,11 +53,17 @@ LOSS_TERMS = ("loss_3d", "loss_2d", "loss_ce")
 
 @dataclass
 class LossOptions(_Options):
-    """``weights`` of the three loss terms (published 5 / 5 / 2) and the layer weighting."""
+    """``weights`` of the three loss terms (published 5 / 5 / 2), the layer weighting, and the
+    classification target: ``binary`` (published: 1 for the assigned queries, 0 for the others,
+    focal loss) or ``quality`` (in the last layer, whose scores rank the detections, an assigned
+    query's target is ``exp(-e / quality_tau)``, e its output pose's MPJPE in mm, detached;
+    quality focal loss; the earlier layers keep the binary targets of the between-layer filter)."""
 
     GROUP = "loss"
     weights: Dict[str, float] = field(default_factory=lambda: {"loss_3d": 5.0, "loss_2d": 5.0, "loss_ce": 2.0})
     layer_weighting: str = "none"
+    ce_target: str = "binary"
+    quality_tau: float = 100.0
 
     def check(self) -> None:
         unknown = sorted(set(self.weights) - set(LOSS_TERMS))
@@ -65,6 +71,10 @@ class LossOptions(_Options):
             raise OptionsError(f"model.loss.weights: unknown term(s) {unknown}; terms: {list(LOSS_TERMS)}")
         self.weights = {**LossOptions().weights, **{k: float(v) for k, v in self.weights.items()}}
         _choice("loss", "layer_weighting", self.layer_weighting, ("none", "exp", "linear", "final_only"))
+        _choice("loss", "ce_target", self.ce_target, ("binary", "quality"))
+        if not float(self.quality_tau) > 0:
+            raise OptionsError(f"model.loss.quality_tau: expected > 0 (mm), got {self.quality_tau}")
+        self.quality_tau = float(self.quality_tau)
 
 
 @dataclass

@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from mvgformer.model import layer_weights, sigmoid_focal_loss
-from mvgformer.model.losses import inverse_sigmoid, layer_losses
+from mvgformer.model.losses import inverse_sigmoid, layer_losses, quality_focal_loss, quality_targets
 from mvgformer.model.outputs import LayerOutput
 
 
@@ -64,3 +64,63 @@ def test_2d_loss_uses_each_views_own_visibility():
     # (3 + 3 + 5 + 5) / (num_samples 2 * V 2 * J 1 * 2 coords)
     assert out["loss_2d"].item() == pytest.approx(16 / 8)
     assert out["loss_3d"].item() == 0.0
+
+
+def test_quality_focal_loss_hand_values_and_minimum_at_the_target():
+    # p = 0.5, t = 0.8: BCE = -(0.8 ln 0.5 + 0.2 ln 0.5) = ln 2, |t - p|^2 = 0.09, alpha 0.25
+    v = quality_focal_loss(torch.tensor([0.0, 0.0]), torch.tensor([0.8, 0.0]))
+    assert v[0].item() == pytest.approx(math.log(2) * 0.09 * 0.25)
+    assert v[1].item() == pytest.approx(math.log(2) * 0.25 * 0.75)
+    logits = torch.linspace(-6, 6, 2401)
+    best = logits[quality_focal_loss(logits, torch.full_like(logits, 0.3)).argmin()].sigmoid()
+    assert best.item() == pytest.approx(0.3, abs=2e-3)
+
+
+def test_quality_targets_from_the_pairs_errors():
+    """Pairs 50 mm and 100 mm off (every joint); query 2 has two pairs and takes the better one;
+    a padded pair (weight 0) leaves its query at 0."""
+    J = 2
+    gt = torch.zeros(1, 4, J, 3)
+    pred = gt.clone()
+    pred[0, 0, :, 0] = 50.0  # pair 0 -> query 1, 50 mm
+    pred[0, 1, :, 1] = 100.0  # pair 1 -> query 2, 100 mm
+    pred[0, 2, :, 2] = 30.0  # pair 2 -> query 2, 30 mm (the better one)
+    pred[0, 3] = 7.0  # padding -> query 0
+    vis = torch.ones(1, 4, J)
+    vis[0, 3] = 0
+    vis[0, 1, 1] = 0  # pair 1: only joint 0 counts (also 100 mm)
+    t = quality_targets(pred, gt, vis, torch.tensor([[1, 2, 2, 0]]), num_queries=4, tau=100.0)
+    expected = torch.tensor([[0.0, math.exp(-0.5), math.exp(-0.3), 0.0]])
+    torch.testing.assert_close(t, expected)
+
+
+def test_layer_losses_with_quality_targets_use_the_output_error():
+    """One pair, 100 mm off: the classification term is the quality focal loss at target
+    exp(-1) on logit 1 of its query, and the negatives' terms are those of the focal loss."""
+    B, V, J, Q = 1, 1, 1, 3
+    batch = {
+        "poses_3d": torch.zeros(B, 1, J, 3),
+        "joints_vis": torch.ones(B, 1, J, dtype=torch.bool),
+        "poses_2d": torch.zeros(B, V, 1, J, 2),
+        "joints_2d_vis": torch.ones(B, V, 1, J, dtype=torch.bool),
+    }
+    pair3d = torch.tensor([[[[100.0, 0.0, 0.0]]]])
+    layer = LayerOutput(
+        poses_3d=torch.zeros(B, Q, J, 3),
+        scores=torch.zeros(B, Q),
+        active=torch.ones(B, Q, dtype=torch.bool),
+        logits=torch.zeros(B, Q, 2),
+        pair_poses_3d=pair3d,
+        pair_poses_2d=torch.zeros(B, V, 1, J, 2),
+    )
+    args = (layer, batch, torch.zeros(1, 1, dtype=torch.long), torch.zeros(1, 1, dtype=torch.long))
+    args += (torch.ones(1, 1, dtype=torch.bool), torch.tensor([[0.0, 1.0, 0.0]]), 1.0)
+    out = layer_losses(*args, pair_query=torch.tensor([[1]]), quality_tau=100.0)
+    t = math.exp(-1.0)
+    positive = math.log(2) * (t - 0.5) ** 2 * 0.25  # BCE at p = 0.5 is ln 2 for any target
+    negative = math.log(2) * 0.25 * 0.75  # p = 0.5, target 0
+    assert out["loss_ce"].item() == pytest.approx(positive + 5 * negative)
+    binary = layer_losses(*args)["loss_ce"].item()
+    assert binary == pytest.approx(math.log(2) * 0.25 * 0.25 + 5 * negative)
+    with pytest.raises(ValueError, match="pair_query"):
+        layer_losses(*args, quality_tau=100.0)

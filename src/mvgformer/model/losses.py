@@ -6,13 +6,16 @@
   concatenates the weights view-major but the predictions query-major, so its weights are
   misaligned whenever visibility differs between views; here both are indexed (pair, view).)
 - classification: sigmoid focal loss (alpha 0.25, gamma 2) on the 2 logits of every query,
-  positives ``[0, 1]``, all others ``[0, 0]``.
+  positives ``[0, 1]``, all others ``[0, 0]``; or (``ce_target: quality``) a quality target:
+  an assigned query's second target is ``exp(-e / tau)``, e the MPJPE (mm) of its output pose at
+  that layer (detached), with the quality focal loss of Li et al. 2020 (``|t - p|^2`` times the
+  binary cross-entropy), so the score ranks a person's duplicates by their accuracy.
 All are normalised by the number of ground-truth persons in the (global) batch.
 """
 
 from __future__ import annotations
 
-from typing import Dict, List, Sequence
+from typing import Dict, List, Optional, Sequence
 
 import torch
 import torch.nn.functional as F
@@ -38,6 +41,35 @@ def sigmoid_focal_loss(logits: Tensor, targets: Tensor, alpha: float = 0.25, gam
     return loss
 
 
+def quality_focal_loss(logits: Tensor, targets: Tensor, alpha: float = 0.25, beta: float = 2.0) -> Tensor:
+    """Element-wise quality focal loss: ``BCE(p, t) * |t - p|^beta`` for soft targets ``t`` in
+    [0, 1], weighted ``alpha`` where ``t > 0`` and ``1 - alpha`` where ``t = 0`` (as the focal
+    loss); minimal at ``p = t``. Same shape as ``logits``."""
+    p = logits.sigmoid()
+    ce = F.binary_cross_entropy_with_logits(logits, targets, reduction="none")
+    weight = torch.where(targets > 0, torch.full_like(p, alpha), torch.full_like(p, 1 - alpha))
+    return ce * (targets - p).abs() ** beta * weight
+
+
+def quality_targets(
+    pair_poses_3d: Tensor, gt3: Tensor, vis3: Tensor, pair_query: Tensor, num_queries: int, tau: float
+) -> Tensor:
+    """(B, Q) classification targets ``exp(-e / tau)`` of the assigned queries (0 elsewhere).
+
+    Args:
+        pair_poses_3d: (B, R, J, 3) the pairs' output poses; gt3: (B, R, J, 3) their persons.
+        vis3: (B, R, J) joint weights, 0 on padded pairs; pair_query: (B, R) long.
+        num_queries: Q; tau: mm.
+    Returns:
+        (B, Q), detached: a query assigned to several persons takes its best one.
+    """
+    d = (pair_poses_3d.detach() - gt3).norm(dim=-1)  # (B, R, J)
+    err = (d * vis3).sum(-1) / vis3.sum(-1).clamp(min=1)  # (B, R) MPJPE, mm
+    q = torch.exp(-err / tau) * (vis3.sum(-1) > 0).to(err.dtype)  # padded pairs: 0
+    out = q.new_zeros(q.shape[0], num_queries)
+    return out.scatter_reduce(1, pair_query, q, reduce="amax", include_self=True)
+
+
 def layer_weights(num_layers: int, method: str) -> List[float]:
     """Per-layer loss weights: ``none`` (all 1, published), ``exp`` (0.5^(N-1-l)),
     ``linear`` ((l+1)/N), ``final_only``."""
@@ -60,6 +92,8 @@ def layer_losses(
     pair_mask: Tensor,
     positives: Tensor,
     num_samples: float,
+    pair_query: Optional[Tensor] = None,
+    quality_tau: Optional[float] = None,
 ) -> Dict[str, Tensor]:
     """Losses of one layer.
 
@@ -72,6 +106,8 @@ def layer_losses(
         pair_mask: (B, R) bool, real pairs (not padding).
         positives: (B, Q) float, 1 for queries with at least one positive pair.
         num_samples: number of ground-truth persons, >= 1.
+        pair_query: (B, R) long, the query of each pair; with ``quality_tau`` (mm) the
+            classification targets are :func:`quality_targets` and the loss the quality focal loss.
     Returns:
         ``loss_3d``, ``loss_2d``, ``loss_ce`` scalars.
     """
@@ -90,8 +126,15 @@ def layer_losses(
     loss_2d = torch.where(loss_2d > 1e5, torch.zeros_like(loss_2d), loss_2d)  # published divergence guard
 
     targets = torch.zeros_like(layer.logits)
-    targets[..., 1] = positives
-    loss_ce = sigmoid_focal_loss(layer.logits, targets).sum() / num_samples
+    if quality_tau is None:
+        targets[..., 1] = positives
+        loss_ce = sigmoid_focal_loss(layer.logits, targets).sum() / num_samples
+    else:
+        if pair_query is None:
+            raise ValueError("quality classification targets need pair_query")
+        Q = layer.logits.shape[1]
+        targets[..., 1] = quality_targets(layer.pair_poses_3d, gt3, vis3, pair_query, Q, quality_tau)
+        loss_ce = quality_focal_loss(layer.logits, targets).sum() / num_samples
     return {"loss_3d": loss_3d, "loss_2d": loss_2d, "loss_ce": loss_ce}
 
 

@@ -1,0 +1,24 @@
+"""The in-domain synthetic test frames of a checkpoint, shared by the diagnostic benchmarks."""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from mvgformer.data import SyntheticMultiViewDataset
+from mvgformer.tasks.eval import training_input_size, training_space
+
+
+def in_domain_frames(ckpt: Mapping[str, Any], frames: int, seed: int = 1000) -> SyntheticMultiViewDataset:
+    """``frames`` synthetic CMU0 frames (seed 1000: the main job's test frames, up to 5 people) at
+    the checkpoint's input size, in its training capture space."""
+    _, space = training_space(ckpt)
+    W, H = training_input_size(ckpt) or (320, 192)
+    return SyntheticMultiViewDataset(
+        rig="panoptic",
+        cameras="CMU0",
+        num_frames=frames,
+        seed=seed,
+        input_size=[W, H],
+        scene={"max_people": 5},
+        space=space,
+    )

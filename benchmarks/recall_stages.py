@@ -1,0 +1,124 @@
+"""Where MVGFormer's AP100 goes: per true person, whether a pose within 100 mm exists at each stage
+from the last decoder layer to the ranked detections, on unseen synthetic frames (seed 1000).
+
+    python benchmarks/recall_stages.py outputs/study/mvgformer/checkpoints/best.ckpt [--frames 100]
+        [--filter-threshold 0.1] [--score-threshold 0.1] [--no-nms]
+
+Stages, each a share of the true persons with a pose under 100 mm (and the median error of the
+nearest pose): (1) any of the Q queries after the last layer when no query is filtered between
+layers (every query refined by every layer); (2) any query still active after the between-layer
+filtering (the evaluation's forward); (3) any active query above the detection threshold; (4) any
+detection after NMS and the top-K cut, i.e. the AP100 criterion without the ranking (recall100).
+Then AP100 as evaluated (PoseAP over the ranked detections), with the detections re-ranked by
+their true error (an oracle ranking of the same detections: what the classifier's scores cost in
+the ranking), and with each detection replaced by the most accurate candidate NMS counted as its
+duplicate (an oracle pick inside the NMS groups, kept at its detection's score: what the scores
+cost in NMS, which keeps the highest-scoring member of a group).
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Dict, List
+
+import numpy as np
+import torch
+
+from _testset import in_domain_frames
+from mvgformer.data.collate import collate_samples
+from mvgformer.metrics import PoseAP
+from mvgformer.model.nms import postprocess
+from mvgformer.tasks.checkpoint import build_module, load_checkpoint
+
+
+def person_errors(poses: torch.Tensor, gt: torch.Tensor, vis: torch.Tensor) -> torch.Tensor:
+    """(N, P) MPJPE (mm, annotated joints) of each of N poses (N, J, 3) to each true person (P, J, 3)."""
+    d = (poses[:, None] - gt[None]).norm(dim=-1)  # (N, P, J)
+    w = vis[None].float()  # (1, P, J)
+    return (d * w).sum(-1) / w.sum(-1).clamp(min=1)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("ckpt")
+    ap.add_argument("--frames", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=1000, help="1000: the in-domain test frames")
+    ap.add_argument("--filter-threshold", type=float, default=None, help="default: the checkpoint's")
+    ap.add_argument("--score-threshold", type=float, default=None, help="default: the checkpoint's")
+    ap.add_argument("--no-nms", action="store_true")
+    a = ap.parse_args()
+    torch.set_num_threads(1)
+    ckpt = load_checkpoint(a.ckpt)
+    module = build_module(ckpt, ["CMU0"], where=a.ckpt).eval()
+    net, post = module.net, dict(module.post_cfg)
+    if a.filter_threshold is not None:
+        net.filter_threshold = a.filter_threshold
+    if a.score_threshold is not None:
+        post["score_threshold"] = a.score_threshold
+    if a.no_nms:
+        post["nms"] = False
+    ds = in_domain_frames(ckpt, a.frames, a.seed)
+    stages: Dict[str, List[float]] = {k: [] for k in ("all queries", "active", "above threshold", "detections")}
+    ap_eval, ap_oracle, ap_pick = PoseAP(), PoseAP(), PoseAP()
+    n_det, n_dup = 0, 0
+    with torch.no_grad():
+        for i in range(len(ds)):
+            b = collate_samples([ds[i]])
+            P = int(b["person_valid"][0].sum())
+            gt, vis = b["poses_3d"][0, :P], b["joints_vis"][0, :P]
+            net.filter_queries = False
+            everything = net(b).last
+            net.filter_queries = True
+            last = net(b).last
+            stages["all queries"] += person_errors(everything.poses_3d[0], gt, vis).min(0).values.tolist()
+            active = last.active[0]
+            stages["active"] += person_errors(last.poses_3d[0][active], gt, vis).min(0).values.tolist()
+            cand = active & (last.scores[0] > post["score_threshold"])
+            e = person_errors(last.poses_3d[0][cand], gt, vis)
+            stages["above threshold"] += (e.min(0).values if e.shape[0] else torch.full((P,), 1e9)).tolist()
+            p, s, v, kept = postprocess(last.poses_3d, last.scores, last.active, **post)
+            e = person_errors(p[0][v[0]], gt, vis)  # (K, P)
+            stages["detections"] += (e.min(0).values if e.shape[0] else torch.full((P,), 1e9)).tolist()
+            if e.shape[0]:  # detections nearer than 100 mm to a person that is nearer to another detection
+                n_det += e.shape[0]
+                near = e.min(1).values < 100
+                n_dup += int(near.sum()) - int((e.min(0).values < 100).sum())
+            args = (b["poses_3d"], b["joints_vis"], b["person_valid"])
+            ap_eval.update(p, s, v, *args, frame_ids=b["frame_index"])
+            oracle = s.clone()
+            if e.shape[0]:
+                oracle[0, v[0]] = -e.min(1).values  # nearest true person's error, lower ranks higher
+            ap_oracle.update(p, oracle, v, *args, frame_ids=b["frame_index"])
+            picked = p.clone()
+            cidx = torch.nonzero(cand).flatten()
+            if cidx.numel():
+                cp = last.poses_3d[0][cidx]  # (C, J, 3) the candidates, with the NMS's closeness rule
+                ce = person_errors(cp, gt, vis).min(1).values  # (C,)
+                for k in range(int(v[0].sum())):
+                    row = last.poses_3d[0, int(kept[0, k])]
+                    close = ((cp - row).norm(dim=-1) < post["dist_thr"] * (row.amax(0) - row.amin(0)).norm()).sum(
+                        -1
+                    ) > post["num_nearby_joints"]  # (C,)
+                    close |= cidx == kept[0, k]
+                    picked[0, k] = cp[close][ce[close].argmin()]
+            ap_pick.update(picked, s, v, *args, frame_ids=b["frame_index"])
+    print(
+        f"{a.ckpt}: {a.frames} frames, filter_threshold {net.filter_threshold}, "
+        f"score_threshold {post['score_threshold']}, nms {post['nms']}\n"
+    )
+    print("| stage | persons with a pose < 100 mm | < 150 mm | median nearest (mm) |\n|---|---|---|---|")
+    for name, err in stages.items():
+        e = np.array(err)
+        print(f"| {name} | {np.mean(e < 100):.3f} | {np.mean(e < 150):.3f} | {np.median(e):.1f} |")
+    m, o, k = ap_eval.compute(), ap_oracle.compute(), ap_pick.compute()
+    print("\n| detections | AP100 | recall100 | mAP | MPJPE (mm) |\n|---|---|---|---|---|")
+    for name, r in (("as evaluated", m), ("oracle ranking", o), ("oracle pick in the NMS groups", k)):
+        print(
+            f"| {name} | {float(r['ap100']):.3f} | {float(r['recall100']):.3f} | {float(r['map']):.3f} | "
+            f"{float(r['mpjpe']):.1f} |"
+        )
+    print(f"{n_det} detections, {n_dup} of them within 100 mm of a person another detection is nearer to")
+
+
+if __name__ == "__main__":
+    main()
