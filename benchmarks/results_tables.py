@@ -4,16 +4,18 @@ Reads ``<study>/compare/metrics.json`` (mvgformer-compare of the three methods o
 generalization suite) and the sweeps' ``summary.csv`` (queries, layers, KNN), and prints the tables with the
 paper's numbers (docs/protocol.md section 5) beside ours.
 
-    python benchmarks/results_tables.py outputs/study
+    python benchmarks/results_tables.py outputs/study [--plots docs]
 """
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
-import sys
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
+
+import yaml
 
 METHODS = ["MVGFormer", "learned_geometry", "geometric_baseline"]
 # the paper's MVGFormer (Panoptic; Shelf / Campus without finetuning)
@@ -42,20 +44,15 @@ PAPER_PCP = {"shelf": 87.9, "campus": 58.1}
 PAPER_QUERIES = {128: 77.9, 256: 86.8, 512: 90.7, 1024: 92.3, 1280: 92.0}
 PAPER_LAYERS = {1: 5.2, 2: 79.2, 3: 88.6, 4: 92.3, 5: 91.0}
 PAPER_KNN = {1: 86.0, 2: 87.0, 3: 90.5, 4: 91.4, 5: 92.3, 6: 90.8}
-VIEWS = {
-    "CMU0ex3": 3,
-    "CMU0ex4": 4,
-    "CMU0": 5,
-    "CMU0ex6": 6,
-    "CMU0ex7": 7,
-    "CMU1": 5,
-    "CMU2": 5,
-    "CMU3": 5,
-    "CMU4": 5,
-    "shelf": 5,
-    "campus": 3,
-    "user_rig": 5,
-}
+CAMERAS = Path(__file__).resolve().parents[1] / "conf" / "cameras"
+
+
+def num_views(name: str) -> Optional[int]:
+    """The number of cameras of a suite set named after a conf/cameras file (the user rig: 5)."""
+    path = CAMERAS / f"{name}.yaml"
+    if not path.is_file():
+        return 5 if name == "user_rig" else None
+    return len(yaml.safe_load(path.read_text())["cameras"])
 
 
 def fmt(v: Optional[float], pct: bool = True) -> str:
@@ -79,7 +76,7 @@ def method_table(
     header += [f"paper MVGFormer {k}" for k in paper]
     rows = []
     for s in sets:
-        row = [s, str(VIEWS.get(s, ""))]
+        row = [s, str(num_views(s) or "")]
         for meth in METHODS:
             for x in metrics:
                 row.append(fmt(m.get(f"{meth}/test/{s}/{x}"), pct=x != "mpjpe"))
@@ -160,5 +157,24 @@ def main(study: Path) -> None:
             print(sweep_table(path, key, paper))
 
 
+def views_plots(study: Path, out: Path, metrics: Sequence[str]) -> None:
+    """``results_views_<metric>.png`` in ``out``: each metric against the number of cameras of
+    CMU0ex3 ... CMU0ex7 for the three methods (mvgformer.tasks.compare.views_chart)."""
+    from mvgformer.tasks.compare import views_chart
+
+    flat = json.loads((study / "compare" / "metrics.json").read_text())
+    results = {meth: {k[len(meth) + 1 :]: v for k, v in flat.items() if k.startswith(meth + "/")} for meth in METHODS}
+    pairs = [(s, num_views(s)) for s in ("CMU0ex3", "CMU0ex4", "CMU0", "CMU0ex6", "CMU0ex7")]
+    for metric in metrics:
+        print(views_chart(results, pairs, metric, out / f"results_views_{metric}.png"))
+
+
 if __name__ == "__main__":
-    main(Path(sys.argv[1] if len(sys.argv) > 1 else "outputs/study"))
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("study", nargs="?", default="outputs/study")
+    ap.add_argument("--plots", help="also draw results_views_<metric>.png into this folder (e.g. docs)")
+    ap.add_argument("--plot-metrics", nargs="+", default=["ap25", "ap100", "mpjpe"])
+    a = ap.parse_args()
+    main(Path(a.study))
+    if a.plots:
+        views_plots(Path(a.study), Path(a.plots), a.plot_metrics)

@@ -21,5 +21,5 @@ chart_metric: ap25
 # sets of the suite whose metrics are plotted against their number of cameras
 # (comparison_views_<metric>.png, one per views_chart_metrics); sets not in the suite are skipped
 views_chart_sets: [CMU0ex3, CMU0ex4, CMU0, CMU0ex6, CMU0ex7]
-views_chart_metrics: [ap25, ap150, mpjpe]
+views_chart_metrics: [ap25, ap100, mpjpe]
 viz: false

@@ -49,6 +49,11 @@ loss:
   # (~6 mm at the published 960 px), so 5 / 5 lets the 3D term dominate the 2D one ~3x more
   weights: {loss_3d: 0.5, loss_2d: 5.0, loss_ce: 2.0}
   layer_weighting: none        # none | exp | linear | final_only
+  # quality: the last layer's classifier learns exp(-MPJPE / quality_tau) of its own output, so the
+  # scores rank a person's duplicates (NMS keeps the top one) and the detections by accuracy; the
+  # main job's AP100 0.486 -> 0.635, MPJPE 92.0 -> 85.4 mm (docs/results.md). binary: published
+  ce_target: quality
+  quality_tau: 150.0           # mm
 
 assignment:
   method: knn                  # knn | hungarian

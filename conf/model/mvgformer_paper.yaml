@@ -26,6 +26,7 @@ assignment:
 
 loss:
   weights: {loss_3d: 5.0, loss_2d: 5.0, loss_ce: 2.0}
+  ce_target: binary            # the published classification targets
 
 optim:
   lr: 4.0e-4
