@@ -50,7 +50,7 @@ def test_a_sweep_writes_a_summary_and_survives_a_failing_job(tmp_path):
     assert len([k for k in flat if k.endswith("/test/CMU0/ap25")]) == 2
     # the in_domain suite has one of views_chart_sets (CMU0, 5 cameras): one point per line
     assert sorted(p.name for p in out.glob("comparison_views_*.png")) == [
-        "comparison_views_ap150.png",
+        "comparison_views_ap100.png",
         "comparison_views_ap25.png",
         "comparison_views_mpjpe.png",
     ]
