@@ -27,7 +27,7 @@ import torch
 from _testset import in_domain_frames
 from mvgformer.data.collate import collate_samples
 from mvgformer.metrics import PoseAP
-from mvgformer.model.nms import postprocess
+from mvgformer.model.nms import nearby, postprocess
 from mvgformer.tasks.checkpoint import build_module, load_checkpoint
 
 
@@ -36,6 +36,11 @@ def person_errors(poses: torch.Tensor, gt: torch.Tensor, vis: torch.Tensor) -> t
     d = (poses[:, None] - gt[None]).norm(dim=-1)  # (N, P, J)
     w = vis[None].float()  # (1, P, J)
     return (d * w).sum(-1) / w.sum(-1).clamp(min=1)
+
+
+def nearest(errors: torch.Tensor, num_persons: int) -> List[float]:
+    """Per true person, the error of its nearest pose in ``errors`` (N, P); 1e9 when N = 0."""
+    return (errors.min(0).values if errors.shape[0] else torch.full((num_persons,), 1e9)).tolist()
 
 
 def main() -> None:
@@ -70,15 +75,14 @@ def main() -> None:
             everything = net(b).last
             net.filter_queries = True
             last = net(b).last
-            stages["all queries"] += person_errors(everything.poses_3d[0], gt, vis).min(0).values.tolist()
+            stages["all queries"] += nearest(person_errors(everything.poses_3d[0], gt, vis), P)
             active = last.active[0]
-            stages["active"] += person_errors(last.poses_3d[0][active], gt, vis).min(0).values.tolist()
+            stages["active"] += nearest(person_errors(last.poses_3d[0][active], gt, vis), P)
             cand = active & (last.scores[0] > post["score_threshold"])
-            e = person_errors(last.poses_3d[0][cand], gt, vis)
-            stages["above threshold"] += (e.min(0).values if e.shape[0] else torch.full((P,), 1e9)).tolist()
+            stages["above threshold"] += nearest(person_errors(last.poses_3d[0][cand], gt, vis), P)
             p, s, v, kept = postprocess(last.poses_3d, last.scores, last.active, **post)
             e = person_errors(p[0][v[0]], gt, vis)  # (K, P)
-            stages["detections"] += (e.min(0).values if e.shape[0] else torch.full((P,), 1e9)).tolist()
+            stages["detections"] += nearest(e, P)
             if e.shape[0]:  # detections nearer than 100 mm to a person that is nearer to another detection
                 n_det += e.shape[0]
                 near = e.min(1).values < 100
@@ -91,16 +95,13 @@ def main() -> None:
             ap_oracle.update(p, oracle, v, *args, frame_ids=b["frame_index"])
             picked = p.clone()
             cidx = torch.nonzero(cand).flatten()
-            if cidx.numel():
-                cp = last.poses_3d[0][cidx]  # (C, J, 3) the candidates, with the NMS's closeness rule
+            n = int(v[0].sum())
+            if cidx.numel() and n:
+                cp = last.poses_3d[0][cidx]  # (C, J, 3) the candidates
+                close = nearby(p[0, :n], cp, post["dist_thr"], post["num_nearby_joints"])  # (n, C), NMS's rule
+                close |= cidx[None] == kept[0, :n, None]  # a detection is in its own group
                 ce = person_errors(cp, gt, vis).min(1).values  # (C,)
-                for k in range(int(v[0].sum())):
-                    row = last.poses_3d[0, int(kept[0, k])]
-                    close = ((cp - row).norm(dim=-1) < post["dist_thr"] * (row.amax(0) - row.amin(0)).norm()).sum(
-                        -1
-                    ) > post["num_nearby_joints"]  # (C,)
-                    close |= cidx == kept[0, k]
-                    picked[0, k] = cp[close][ce[close].argmin()]
+                picked[0, :n] = cp[ce[None].expand(n, -1).masked_fill(~close, float("inf")).argmin(1)]
             ap_pick.update(picked, s, v, *args, frame_ids=b["frame_index"])
     print(
         f"{a.ckpt}: {a.frames} frames, filter_threshold {net.filter_threshold}, "

@@ -18,6 +18,19 @@ from ..options import POSTPROCESS_DEFAULTS
 
 
 @torch.no_grad()
+def nearby(rows: Tensor, cols: Tensor, dist_thr: float = 0.3, num_nearby_joints: int = 7) -> Tensor:
+    """(N, M) bool: column pose m is "close" to row pose n (more than ``num_nearby_joints`` joints
+    within ``dist_thr`` times the row pose's 3D bounding-box diagonal).
+
+    Args:
+        rows: (N, J, 3); cols: (M, J, 3).
+    """
+    extent = (rows.amax(1) - rows.amin(1)).norm(dim=-1)  # (N,)
+    dist = (rows[:, None] - cols[None]).norm(dim=-1)  # (N, M, J)
+    return (dist < dist_thr * extent[:, None, None]).sum(-1) > num_nearby_joints
+
+
+@torch.no_grad()
 def nearby_joints_nms(poses: Tensor, scores: Tensor, dist_thr: float = 0.3, num_nearby_joints: int = 7) -> Tensor:
     """Indices of the poses to keep, in the order they were kept.
 
@@ -29,9 +42,7 @@ def nearby_joints_nms(poses: Tensor, scores: Tensor, dist_thr: float = 0.3, num_
     N = poses.shape[0]
     if N == 0:
         return torch.zeros(0, dtype=torch.long, device=poses.device)
-    extent = (poses.amax(1) - poses.amin(1)).norm(dim=-1)  # (N,)
-    dist = (poses[:, None] - poses[None]).norm(dim=-1)  # (N, N, J)
-    close = (dist < dist_thr * extent[:, None, None]).sum(-1) > num_nearby_joints  # (N, N)
+    close = nearby(poses, poses, dist_thr, num_nearby_joints)  # (N, N)
     close |= torch.eye(N, dtype=torch.bool, device=poses.device)
     close_np, scores_np = close.cpu().numpy(), scores.detach().cpu().numpy()
     ignored = [False] * N
