@@ -30,8 +30,9 @@ seed: 42
 # val/<val_set>/<monitor_metric>); every data config names its in-domain evaluation set after the
 # training arrangement. MPJPE ranks runs at CPU scale, where AP25 stays 0 for every run;
 # experiment=paper monitors the published AP25. The mode follows the metric (min for mpjpe, max
-# for ap*, map, recall*); the Optuna sweeper's direction follows the mode.
-val_set: ${data.train.cameras}
+# for ap*, map, recall*); the Optuna sweeper's direction follows the mode. A training set without
+# an arrangement (data=synthetic_anyrig: a random rig per frame) validates on its set `anyrig`.
+val_set: ${oc.select:data.train.cameras,anyrig}
 monitor_metric: mpjpe
 monitor_mode: ${mvgformer.mode:${monitor_metric}}
 monitor: val/${val_set}/${monitor_metric}

@@ -3,7 +3,8 @@
 Samples of one batch may hold different numbers of persons P (a Panoptic frame has the persons
 it has). :func:`collate_samples` pads the person dimension of the ground truth with zeros (and
 ``False`` masks) to the largest P of the batch, or to a fixed ``max_people``; every other tensor
-is stacked, and ``meta`` stays a list of dicts. Person-indexed keys and their person dimension:
+is stacked, and ``meta`` stays a list of dicts. All samples of a batch have the same number of
+views V (a batch of mixed counts is refused). Person-indexed keys and their person dimension:
 
 | key | per-sample shape | person dim |
 |---|---|---|
@@ -48,6 +49,13 @@ def collate_samples(samples: Sequence[Dict[str, Any]], max_people: Optional[int]
     """
     if not samples:
         raise ValueError("collate_samples: empty batch")
+    views = sorted({int(s["images"].shape[0]) for s in samples if "images" in s})
+    if len(views) > 1:
+        raise ValueError(
+            f"collate_samples: the samples of a batch have {views} views; a batch holds one view count "
+            f"(frames {[s.get('meta', {}).get('frame') for s in samples]}; an AnyRigDataset groups counts "
+            "per views_block frames served in order, see mvgformer.data.synthetic.anyrig)"
+        )
     counts = [int(s["person_valid"].shape[0]) for s in samples if "person_valid" in s]
     size = max(counts, default=0)
     if max_people is not None:

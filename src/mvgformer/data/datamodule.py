@@ -98,7 +98,8 @@ class MultiViewDataModule(L.LightningDataModule):
         skip_missing: passed to every dataset that takes it (readers: skip frames with missing images).
         shared: arguments passed to every dataset that takes them and does not set them.
         max_people: pad persons to this fixed number (None: the largest in each batch).
-        shuffle: shuffle the training set. pin_memory: None pins when CUDA is available.
+        shuffle: shuffle the training set (not a set whose view count varies per frame, which
+            is served in order in blocks of one count per global batch). pin_memory: None pins when CUDA is available.
         drop_last: drop the last incomplete training batch.
     """
 
@@ -168,7 +169,14 @@ class MultiViewDataModule(L.LightningDataModule):
             if self.train_spec is None:
                 raise RuntimeError("MultiViewDataModule: no training set configured (data.train)")
             self.setup("fit")
-        return self._loader(self.train_set, self.batch_size, self.shuffle, self.drop_last)
+        shuffle = self.shuffle
+        if hasattr(self.train_set, "views_block"):
+            # views vary per frame (AnyRigDataset): one count per global batch, served in order
+            trainer = getattr(self, "trainer", None)
+            world = int(getattr(trainer, "world_size", 1) or 1) if trainer is not None else 1
+            self.train_set.views_block = self.batch_size * world
+            shuffle = False
+        return self._loader(self.train_set, self.batch_size, shuffle, self.drop_last)
 
     def eval_dataloaders(self) -> List[DataLoader]:
         """One DataLoader per evaluation set, in :attr:`eval_set_names` order."""

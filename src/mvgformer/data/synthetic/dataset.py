@@ -5,7 +5,7 @@
 size with the cameras ``K' = A K`` (:mod:`mvgformer.geometry.affine`), so they look as if rendered at full
 resolution and then warped, exactly like real images. The sample follows the data contract of
 ``docs/design.md`` (all geometry in original-image pixels, 2D ground truth in network pixels), plus
-``space_center`` / ``space_size`` (3,) (the rig's capture space, mm) and ``frame_index`` () (the
+``space_center`` / ``space_size`` (3,) (the capture space its people move in, mm) and ``frame_index`` () (the
 index ``i``, a dataset-unique frame id).
 """
 
@@ -24,7 +24,7 @@ from ...geometry.affine import content_box, get_affine, transform_camera
 from ..images import normalize_images
 from ..sample import assemble_sample, project_ground_truth
 from .renderer import RenderConfig, Renderer
-from .scene import Scene, SceneConfig, placement_area, resolve_rig, sample_scene
+from .scene import Scene, SceneConfig, people_space, placement_area, resolve_rig, sample_scene
 
 NUM_JOINTS = PANOPTIC15.num_joints
 
@@ -41,7 +41,10 @@ class SyntheticMultiViewDataset(Dataset):
         input_size: network input (width, height) the images are rendered at.
         scene: :class:`SceneConfig` or a mapping of its fields. render: :class:`RenderConfig` or mapping.
         rig_image_size: (width, height) for a Shelf / Campus format calibration file.
-        space: capture space override (CaptureSpace or mapping with ``center`` and ``size``).
+        space: capture space override (CaptureSpace or mapping with ``center`` and ``size``):
+            where people may be placed for a rig without a packaged area, and the sample's
+            ``space_center`` / ``space_size``. Without it a sample carries the space its people
+            move in (:func:`~.scene.people_space` of the placement area).
         name: the ``dataset`` entry of ``meta``. sequence: the ``sequence`` entry (default
             ``synthetic_<rig>_s<seed>``).
     """
@@ -87,6 +90,7 @@ class SyntheticMultiViewDataset(Dataset):
         self.render_cameras = [transform_camera(c, a, self.input_size) for c, a in zip(self.cameras, self.affines)]
         self._tensors = stack_cameras(self.cameras, torch.float64)
         self.area = placement_area(self.rig, self.scene_config)  # fails early on a bad configuration
+        self.space = self.rig.space if space is not None else people_space(self.area.bounds, self.scene_config.floor_z)
         self._renderer: Optional[Renderer] = None
 
     @property
@@ -171,7 +175,7 @@ class SyntheticMultiViewDataset(Dataset):
             "arrangement": self.arrangement,
             "num_persons": scene.num_persons,
         }
-        space = (self.rig.space.center, self.rig.space.size)
+        space = (self.space.center, self.space.size)
         return assemble_sample(
             normalize_images(images), self._tensors, self.affines, poses, vis, valid, space, int(index), meta
         )

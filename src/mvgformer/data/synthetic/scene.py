@@ -195,9 +195,14 @@ def resolve_rig(
 
 
 def _default_space(cameras: Sequence[Camera]) -> CaptureSpace:
-    """8 x 8 x 2 m box centred (in x, y) on the least-squares meeting point of the optical axes."""
+    """A 2 m high box centred (in x, y) on the least-squares meeting point of the optical axes,
+    8 x 8 m or, for a rig whose cameras spread wider, as wide as their horizontal spread (at
+    most 24 m)."""
     point = axes_meeting_point(cameras)
-    return CaptureSpace((float(point[0]), float(point[1]), 1000.0), (8000.0, 8000.0, 2000.0))
+    positions = np.array([c.position[:2] for c in cameras])
+    spread = positions.max(0) - positions.min(0) if len(cameras) > 1 else np.zeros(2)
+    sx, sy = (float(np.clip(v, 8000.0, 24000.0)) for v in spread)
+    return CaptureSpace((float(point[0]), float(point[1]), 1000.0), (sx, sy, 2000.0))
 
 
 # ----------------------------------------------------------------------------- placement
@@ -294,6 +299,28 @@ def _is_packaged(rig: Rig) -> bool:
         return False
     packaged = {c.name: c for c in load_rig(rig.name).cameras}
     return all(c.name in packaged and (c is packaged[c.name] or c.equals(packaged[c.name])) for c in rig.cameras)
+
+
+PEOPLE_MARGIN = 300.0  # the capture space reaches this far (mm) beyond the people area
+PEOPLE_SPACE_Z = (800.0, 2000.0)  # centre above the floor and height of a capture space, mm
+
+
+def people_space(area: Tuple[float, float, float, float], floor_z: float = 0.0) -> CaptureSpace:
+    """The capture space of people standing in ``area`` (x_min, x_max, y_min, y_max) mm: the
+    rectangle grown by :data:`PEOPLE_MARGIN` on each side, 2 m high, centred 800 mm above the
+    floor (for Panoptic's 3 x 3 m people area: centre (0, 0, 800), size (3600, 3600, 2000))."""
+    x0, x1, y0, y1 = (float(v) for v in area)
+    m = PEOPLE_MARGIN
+    centre = (0.5 * (x0 + x1), 0.5 * (y0 + y1), float(floor_z) + PEOPLE_SPACE_Z[0])
+    return CaptureSpace(centre, (x1 - x0 + 2 * m, y1 - y0 + 2 * m, PEOPLE_SPACE_Z[1]))
+
+
+def footprint_space(cameras: Sequence[Camera], floor_z: float = 0.0) -> CaptureSpace:
+    """A rig's own capture space from its calibration alone: :func:`people_space` of the floor
+    cells that its cameras see well (:func:`placement_area` of the automatic area, searched in
+    the rig's default box). The rule of a user rig's suite set and of predict's ``space=auto``."""
+    rig = Rig("footprint", tuple(cameras), _default_space(cameras))
+    return people_space(placement_area(rig, SceneConfig(floor_z=floor_z)).bounds, floor_z)
 
 
 # ----------------------------------------------------------------------------- appearance

@@ -11,6 +11,7 @@ chosen by each pixel's footprint to avoid aliasing at a distance.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import List, Tuple
 
 import cv2
@@ -103,6 +104,15 @@ def _pyramid(texture: np.ndarray) -> List[np.ndarray]:
     return levels
 
 
+@lru_cache(maxsize=64)
+def room_textures(seed: int) -> Tuple[List[np.ndarray], List[np.ndarray], Tuple[float, float, float]]:
+    """The floor and wall mip pyramids and the ceiling colour of room ``seed`` (about 8 MB;
+    the last 64 are cached per process, so frames that share a room seed skip the ~0.1 s)."""
+    rng = np.random.default_rng([int(seed), 0x5EED])
+    ceiling = tuple(float(v) for v in _WALL_BASES[rng.integers(len(_WALL_BASES))] * 0.8)
+    return _pyramid(floor_texture(rng)), _pyramid(wall_texture(rng)), ceiling
+
+
 @dataclass
 class Room:
     """The textured room: floor, cylindrical wall, ceiling (textures as mip pyramids)."""
@@ -119,11 +129,10 @@ class Room:
     def generate(
         cls, seed: int, center: Tuple[float, float], floor_z: float, wall_radius: float, wall_height: float
     ) -> "Room":
-        rng = np.random.default_rng([int(seed), 0x5EED])
-        ceiling = tuple(float(v) for v in _WALL_BASES[rng.integers(len(_WALL_BASES))] * 0.8)
+        floor, wall, ceiling = room_textures(int(seed))
         return cls(
-            _pyramid(floor_texture(rng)),
-            _pyramid(wall_texture(rng)),
+            floor,
+            wall,
             ceiling,
             center,
             floor_z,

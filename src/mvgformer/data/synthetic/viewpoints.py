@@ -54,6 +54,28 @@ def look_at(center: np.ndarray, target: np.ndarray, roll: float = 0.0) -> Tuple[
     return R, -R @ center
 
 
+def random_camera(
+    rng: np.random.Generator, name: str, centre: np.ndarray, target: np.ndarray, fov: Union[float, Tuple[float, float]]
+) -> Camera:
+    """A camera at ``centre`` looking at ``target`` with a horizontal field of view of ``fov``
+    degrees (a (min, max) pair: drawn after the image size): up to +-6 deg of roll, an image size from :data:`VIRTUAL_IMAGE_SIZES`, the principal
+    point within 3 % of the image centre, aspect 0.99-1.01 and radial distortion k1 in
+    [-0.25, 0.05], k2 in [-0.05, 0.1] (draws in this order from ``rng``)."""
+    R, t = look_at(np.asarray(centre, float), np.asarray(target, float), rng.uniform(-0.1, 0.1))
+    width, height = VIRTUAL_IMAGE_SIZES[int(rng.integers(len(VIRTUAL_IMAGE_SIZES)))]
+    fov = rng.uniform(*fov) if isinstance(fov, tuple) else float(fov)
+    focal = 0.5 * width / math.tan(0.5 * math.radians(fov))
+    K = np.array(
+        [
+            [focal, 0.0, width * (0.5 + rng.uniform(-0.03, 0.03))],
+            [0.0, focal * rng.uniform(0.99, 1.01), height * (0.5 + rng.uniform(-0.03, 0.03))],
+            [0.0, 0.0, 1.0],
+        ]
+    )
+    dist = np.array([rng.uniform(-0.25, 0.05), rng.uniform(-0.05, 0.1), 0.0, 0.0, 0.0])
+    return Camera(name, K, R, t, dist, width, height)
+
+
 def virtual_rig(seed: int, index: int, num_cameras: int, space: CaptureSpace = VIRTUAL_SPACE) -> Rig:
     """A rig of ``num_cameras`` random cameras around ``space`` (deterministic in (seed, index)).
 
@@ -76,18 +98,7 @@ def virtual_rig(seed: int, index: int, num_cameras: int, space: CaptureSpace = V
         target = np.array(
             [cx + rng.uniform(-600.0, 600.0), cy + rng.uniform(-600.0, 600.0), rng.uniform(600.0, 1300.0)]
         )
-        R, t = look_at(centre, target, rng.uniform(-0.1, 0.1))
-        width, height = VIRTUAL_IMAGE_SIZES[int(rng.integers(len(VIRTUAL_IMAGE_SIZES)))]
-        focal = 0.5 * width / math.tan(0.5 * math.radians(rng.uniform(40.0, 85.0)))
-        K = np.array(
-            [
-                [focal, 0.0, width * (0.5 + rng.uniform(-0.03, 0.03))],
-                [0.0, focal * rng.uniform(0.99, 1.01), height * (0.5 + rng.uniform(-0.03, 0.03))],
-                [0.0, 0.0, 1.0],
-            ]
-        )
-        dist = np.array([rng.uniform(-0.25, 0.05), rng.uniform(-0.05, 0.1), 0.0, 0.0, 0.0])
-        cameras.append(Camera(f"virtual{index:03d}_{k}", K, R, t, dist, width, height))
+        cameras.append(random_camera(rng, f"virtual{index:03d}_{k}", centre, target, (40.0, 85.0)))
     return Rig(f"virtual{index:03d}", tuple(cameras), space)
 
 

@@ -1,0 +1,27 @@
+# @package _global_
+# The recipe of the packaged any-rig MVGFormer (src/mvgformer/resources/models/, `ckpt=packaged`):
+# the CPU model on rig-randomized frames (conf/data/synthetic_anyrig.yaml: a random rig of 3-10
+# cameras and a random 3-12 m capture space per frame, no camera of a packaged rig), 100 queries
+# (a 10 x 10 grid over each frame's space: 0.4-1.3 m apart), one process with a rendering
+# worker, validation on 50 frames of unseen random rigs every 2400 frames (learning_curve.csv).
+#
+#   OMP_NUM_THREADS=1 mvgformer-train experiment=anyrig        one core for the model, one worker renders
+#   mvgformer-train experiment=anyrig ckpt_path=RUN/checkpoints/last.ckpt   resume an interrupted run
+#   python benchmarks/package_model.py RUN                     package it (fp16, metadata, suite metrics)
+defaults:
+  - override /data: synthetic_anyrig
+  - override /trainer: cpu
+
+data:
+  train:
+    num_frames: 9600
+  num_workers: 1
+model:
+  net:
+    num_queries: 100
+trainer:
+  val_check_interval: 2400
+callbacks:
+  learning_curve:
+    _target_: mvgformer.tasks.learning_curve.LearningCurve
+    out: ${paths.output_dir}/learning_curve.csv
