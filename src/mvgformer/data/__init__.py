@@ -11,7 +11,14 @@ from .index_cache import DatasetError, IndexCache
 from .panoptic import TRAIN_SEQUENCES, VALIDATION_SEQUENCES, PanopticDataset
 from .sample import assemble_sample, project_ground_truth
 from .shelf_campus import FRAME_RANGES, CampusDataset, ShelfCampusDataset, ShelfDataset
-from .synthetic import AnyRigDataset, RenderConfig, SceneConfig, SyntheticMultiViewDataset, ViewpointMixDataset, export_dataset
+from .synthetic import (
+    AnyRigDataset,
+    RenderConfig,
+    SceneConfig,
+    SyntheticMultiViewDataset,
+    ViewpointMixDataset,
+    export_dataset,
+)
 
 __all__ = [
     "AnyRigDataset",

@@ -39,7 +39,7 @@ from typing import Mapping, Optional, Sequence, Tuple, Union
 import numpy as np
 from torch.utils.data import Dataset
 
-from ...geometry import CaptureSpace, Rig
+from ...geometry import Rig
 from .dataset import SyntheticMultiViewDataset
 from .renderer import RenderConfig
 from .scene import SceneConfig, people_space

@@ -58,9 +58,10 @@ def random_camera(
     rng: np.random.Generator, name: str, centre: np.ndarray, target: np.ndarray, fov: Union[float, Tuple[float, float]]
 ) -> Camera:
     """A camera at ``centre`` looking at ``target`` with a horizontal field of view of ``fov``
-    degrees (a (min, max) pair: drawn after the image size): up to +-6 deg of roll, an image size from :data:`VIRTUAL_IMAGE_SIZES`, the principal
-    point within 3 % of the image centre, aspect 0.99-1.01 and radial distortion k1 in
-    [-0.25, 0.05], k2 in [-0.05, 0.1] (draws in this order from ``rng``)."""
+    degrees (a (min, max) pair: drawn after the image size): up to +-6 deg of roll, an image
+    size from :data:`VIRTUAL_IMAGE_SIZES`, the principal point within 3 % of the image centre,
+    aspect 0.99-1.01 and radial distortion k1 in [-0.25, 0.05], k2 in [-0.05, 0.1] (drawn in
+    this order from ``rng``)."""
     R, t = look_at(np.asarray(centre, float), np.asarray(target, float), rng.uniform(-0.1, 0.1))
     width, height = VIRTUAL_IMAGE_SIZES[int(rng.integers(len(VIRTUAL_IMAGE_SIZES)))]
     fov = rng.uniform(*fov) if isinstance(fov, tuple) else float(fov)
