@@ -13,11 +13,16 @@ roots:
   shelf: null              # Shelf folder (calibration_shelf.json, actorsGT.mat, Camera0..4)
   campus: null             # CampusSeq1 folder
 # The capture space of each set's query grid (the batch's space_center / space_size):
-#   auto   the checkpoint's training space (its data's `space`, e.g. conf/data/synthetic_cpu):
+#   auto   every set its own space (null too): a synthetic set the space its people move in
+#          (the people area grown by 300 mm, 2 m high: Panoptic 3.6 x 3.6 m around the dome
+#          centre, Shelf 3.6 x 3.8 m, Campus 4.6 x 4.6 m; a user rig the floor its cameras see
+#          well, from its calibration alone), a real dataset the published space (Panoptic,
+#          Shelf / Campus 8 x 8 x 2 m); the sets of a checkpoint's training rig get its
+#          training space as given (the main job's: the Panoptic people space), so the suite's
+#          frames of that rig are the training run's test frames
+#   training   the checkpoint's training space (its data's `space`, e.g. conf/data/synthetic_cpu):
 #          sets of the training rig get it as is, other rigs its size around `centers` below
-#          (a user rig: around the point closest to its optical axes, at the training height);
-#          when the training used the rigs' own spaces, so does the evaluation
-#   null   every rig's own space (Panoptic / Shelf / Campus: 8 x 8 x 2 m, as published)
+#          (a user rig: around the point closest to its optical axes, at the training height)
 #   {center: [x, y, z], size: [x, y, z]}   this space for every set (center optional: `centers`)
 space: auto
 centers:                   # where people stand on each rig (the synthetic placement areas), mm

@@ -84,8 +84,9 @@ def test_synthetic_config_builds_a_datamodule_with_named_eval_sets():
     dm.setup("fit")
     batch = next(iter(dm.train_dataloader()))
     assert batch["images"].shape == (2, 5, 3, 36, 64) and batch["frame_index"].dtype == torch.int64
+    # the space its people move in: the 3 x 3 m people area of the dome grown by 0.3 m, 2 m high
     assert batch["space_center"].shape == (2, 3) and torch.equal(
-        batch["space_size"][0], torch.tensor([8000.0, 8000.0, 2000.0])
+        batch["space_size"][0], torch.tensor([3600.0, 3600.0, 2000.0])
     )
     assert [m["arrangement"] for m in batch["meta"]] == ["CMU0", "CMU0"]
     loaders = dm.val_dataloader()
@@ -97,9 +98,14 @@ def test_synthetic_config_builds_a_datamodule_with_named_eval_sets():
 
 
 def test_synthetic_sample_carries_the_capture_space_and_frame_index():
+    # Campus: people on the lawn x 0..4 m, y 3..7 m -> grown by 0.3 m, centred 0.8 m above the floor
     s = SyntheticMultiViewDataset("campus", num_frames=3, seed=0, input_size=(64, 48))[2]
-    assert s["space_center"].dtype == torch.float32 and s["space_center"].tolist() == [2000.0, 5000.0, 1000.0]
-    assert s["space_size"].tolist() == [8000.0, 8000.0, 2000.0]
+    assert s["space_center"].dtype == torch.float32 and s["space_center"].tolist() == [2000.0, 5000.0, 800.0]
+    assert s["space_size"].tolist() == [4600.0, 4600.0, 2000.0]
+    # an explicit space is the sample's space
+    space = {"center": [1.0, 2.0, 900.0], "size": [5000.0, 6000.0, 2000.0]}
+    t = SyntheticMultiViewDataset("campus", num_frames=3, seed=0, input_size=(64, 48), space=space)[0]
+    assert t["space_center"].tolist() == [1.0, 2.0, 900.0] and t["space_size"].tolist() == [5000.0, 6000.0, 2000.0]
     assert s["frame_index"].dtype == torch.int64 and s["frame_index"].shape == () and int(s["frame_index"]) == 2
 
 

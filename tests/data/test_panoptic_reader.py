@@ -52,8 +52,15 @@ def test_reader_sample_equals_the_on_the_fly_sample(panoptic_export):
         for v, cam in enumerate(ref.render_cameras):
             assert torch.allclose(a["K"][v].double(), torch.tensor(cam.K), rtol=1e-6)
             assert tuple(a["image_size"][v].tolist()) == cam.image_size == SIZE
-        for key in ("R", "t", "dist", "space_center", "space_size"):
+        for key in ("R", "t", "dist"):
             assert torch.allclose(a[key], b[key], rtol=1e-6, atol=1e-4), key
+        # a reader carries the published capture space, the engine the space its people move in
+        assert a["space_center"].tolist() == [0.0, -500.0, 800.0] and a["space_size"].tolist() == [
+            8000.0,
+            8000.0,
+            2000.0,
+        ]
+        assert b["space_center"].tolist() == [0.0, 0.0, 800.0] and b["space_size"].tolist() == [3600.0, 3600.0, 2000.0]
         assert torch.allclose(a["affine"] @ a["K"], b["affine"] @ b["K"], rtol=1e-5)
         # ground truth: the export rounds to 1e-4 cm
         assert a["poses_3d"].shape == (n, 15, 3) and bool(a["person_valid"].all())

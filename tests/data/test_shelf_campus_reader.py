@@ -8,6 +8,7 @@ import torch
 from mvgformer.data import CampusDataset, DatasetError, ShelfDataset, SyntheticMultiViewDataset
 from mvgformer.data.arrangements import ArrangementError
 from mvgformer.data.shelf_campus import FRAME_RANGES, frame_list, image_path, image_size_of
+from mvgformer.geometry import load_rig
 
 from .conftest import CAMPUS_EXPORT, SHELF_EXPORT, SHELF_FROM_PANOPTIC, copy_export
 
@@ -38,8 +39,12 @@ def test_reader_sample_equals_the_on_the_fly_sample(layout):
         for v, cam in enumerate(ref.render_cameras):
             assert torch.allclose(a["K"][v].double(), torch.tensor(cam.K), rtol=1e-6)
             assert tuple(a["image_size"][v].tolist()) == cam.image_size == size
-        for key in ("R", "dist", "space_center", "space_size"):
+        for key in ("R", "dist"):
             assert torch.allclose(a[key], b[key], rtol=1e-6, atol=1e-6), key
+        # a reader carries the published capture space (the packaged rig's), the engine its people's
+        published = load_rig(name).space
+        assert a["space_center"].tolist() == list(published.center) and a["space_size"].tolist() == list(published.size)
+        assert b["space_size"][:2].tolist() != list(published.size[:2])
         # the file stores the camera centre T, t = -R T: equal up to R's orthonormality (~1e-3 mm)
         assert torch.allclose(a["t"], b["t"], atol=1e-2)
         assert torch.allclose(a["affine"] @ a["K"], b["affine"] @ b["K"], rtol=1e-5)

@@ -140,21 +140,38 @@ def test_eval_cli_reports_a_corrupt_checkpoint(tmp_path):
     assert "not a readable checkpoint" in result.stderr
 
 
-def test_the_suite_uses_the_training_query_space_around_each_rig(trained_run, tmp_path):
+def test_suite_sets_carry_their_own_space_by_default_or_the_training_space(trained_run, tmp_path):
+    from mvgformer.data.datamodule import build_dataset
     from mvgformer.tasks.eval import build_suite_sets, training_space
 
     ckpt = load_checkpoint(trained_run / "checkpoints" / "best.ckpt")
     rig, space = training_space(ckpt)
     assert rig == "panoptic" and space == {"center": [0.0, 0.0, 800.0], "size": [3600.0, 3600.0, 2000.0]}
     cfg = compose_cfg("suite", ["ckpt=x"], tmp_path / "run")
+    own = build_suite_sets(cfg.suite, cfg.sources, (rig, space))
+    # the training rig's sets get the training space as given (the training run's test frames)
+    assert all(own[k]["space"] == space for k in own if k.startswith("CMU"))
+    assert all("space" not in s for k, s in own.items() if not k.startswith("CMU"))
+    # Campus: its people stand on the lawn x 0..4 m, y 3..7 m: the grid spans it grown by 0.3 m
+    campus = build_dataset({**own["campus"], "num_frames": 1}, {"input_size": [64, 48]}, "campus")[0]
+    assert campus["space_center"].tolist() == [2000.0, 5000.0, 800.0]
+    assert campus["space_size"].tolist() == [4600.0, 4600.0, 2000.0]
+    cmu1 = build_dataset({**own["CMU1"], "num_frames": 1}, {"input_size": [64, 48]}, "CMU1")[0]
+    assert cmu1["space_size"].tolist() == [3600.0, 3600.0, 2000.0]
+    # a checkpoint trained on random rigs (no training rig): every set its own space
+    anyrig = build_suite_sets(cfg.suite, cfg.sources, (None, None))
+    assert all("space" not in s for s in anyrig.values())
+    # sources.space=training: the checkpoint's training-space size around each rig's people
+    cfg = compose_cfg("suite", ["ckpt=x", "sources.space=training"], tmp_path / "run2")
     sets = build_suite_sets(cfg.suite, cfg.sources, (rig, space))
     assert sets["CMU1"]["space"] == space
     assert sets["shelf"]["space"] == {"center": [500.0, 0.0, 800.0], "size": [3600.0, 3600.0, 2000.0]}
     assert sets["campus"]["space"]["center"] == [2000.0, 5000.0, 800.0]
     published = build_suite_sets(cfg.suite, cfg.sources, ("panoptic", None))  # trained on the rigs' own spaces
     assert all("space" not in s for s in published.values())
-    cfg = compose_cfg("suite", ["ckpt=x", "sources.space=null"], tmp_path / "run2")
-    assert all("space" not in s for s in build_suite_sets(cfg.suite, cfg.sources, (rig, space)).values())
+    cfg = compose_cfg("suite", ["ckpt=x", "sources.space=nonsense"], tmp_path / "run3")
+    with pytest.raises(ValueError, match="sources.space"):
+        build_suite_sets(cfg.suite, cfg.sources, (rig, space))
 
 
 def test_a_user_rig_suite_set_runs_from_a_calibration_file_alone(trained_run, tmp_path):
@@ -181,5 +198,20 @@ def test_a_user_rig_suite_set_runs_from_a_calibration_file_alone(trained_run, tm
     assert rows[0]["set"] == "user_rig" and rows[0]["views"] == "5"
     cfg = compose_cfg("eval", [f"ckpt={ckpt}", "suite=user_rig", f"suite.sets.user_rig.rig={folder}"], tmp_path / "x")
     spec = build_suite_sets(cfg.suite, cfg.sources, training_space(load_checkpoint(ckpt)))["user_rig"]
+    assert spec["rig"] == str(folder) and "space" not in spec
+    # its own space, from the calibration alone: the floor its cameras see, around their meeting point
+    from mvgformer.data.datamodule import build_dataset
+
+    sample = build_dataset({**spec, "num_frames": 1}, {"input_size": [64, 48]}, "user_rig")[0]
     point = axes_meeting_point(mine)
-    assert spec["rig"] == str(folder) and spec["space"]["center"][:2] == pytest.approx(point[:2].tolist())
+    centre, size = sample["space_center"].numpy(), sample["space_size"].numpy()
+    assert np.all(np.abs(point[:2] - centre[:2]) < size[:2] / 2) and centre[2] == 800.0
+    spread = np.ptp(np.array([c.position[:2] for c in mine]), axis=0)
+    assert np.all(size[:2] >= 2000.0) and np.all(size[:2] <= spread + 600.0)  # inside the cameras, grown 0.3 m
+    cfg = compose_cfg(
+        "eval",
+        [f"ckpt={ckpt}", "suite=user_rig", f"suite.sets.user_rig.rig={folder}", "sources.space=training"],
+        tmp_path / "y",
+    )
+    spec = build_suite_sets(cfg.suite, cfg.sources, training_space(load_checkpoint(ckpt)))["user_rig"]
+    assert spec["space"]["center"][:2] == pytest.approx(point[:2].tolist())

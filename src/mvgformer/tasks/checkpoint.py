@@ -125,13 +125,18 @@ class SafeCheckpoint(L.Callback):
 def load_checkpoint(path: PathLike, map_location: Any = "cpu") -> Dict[str, Any]:
     """Read an mvgformer checkpoint with ``torch.load(weights_only=True)``.
 
+    ``path`` may be ``packaged``: the packaged pre-trained model (:mod:`.packaged`), whose
+    float16 weights are read back as float32.
+
     Returns:
         the checkpoint dict (``state_dict``, ``hyper_parameters`` with ``net``, ...).
     Raises:
         FileNotFoundError: no such file.
         CheckpointError: a corrupt or truncated file, pickled objects, or no mvgformer model in it.
     """
-    path = Path(path).expanduser()
+    from .packaged import resolve_checkpoint_path, restore_precision
+
+    path = resolve_checkpoint_path(path)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint not found: {path}")
     if path.stat().st_size == 0:
@@ -178,7 +183,7 @@ def load_checkpoint(path: PathLike, map_location: Any = "cpu") -> Dict[str, Any]
             f"is it an MVGFormerModule checkpoint?"
         )
     hparams["net"] = migrate_net_config(hparams["net"])
-    return ckpt
+    return restore_precision(ckpt)
 
 
 #: network-config keys renamed since older checkpoints were written: old -> new

@@ -26,6 +26,7 @@ from .ddp import is_global_zero
 from .eval import build_suite_sets, evaluate_checkpoint
 from .hydra_app import hydra_app
 from .locations import output_dir
+from .packaged import PACKAGED_NAME, packaged_model_path, resolve_checkpoint_path
 from .reporting import echo, markdown_table, write_csv, write_json
 
 log = logging.getLogger(__name__)
@@ -54,6 +55,9 @@ def make_labels(paths: Sequence[Path]) -> List[str]:
     varying = [k for k in keys if len({o.get(k, "") for o in overrides}) > 1]
     labels = []
     for path, o in zip(paths, overrides):
+        if path == packaged_model_path().resolve():
+            labels.append(PACKAGED_NAME)
+            continue
         run = _run_dir(path)
         short = " ".join(f"{k.rsplit('.', 1)[-1]}={o[k]}" for k in varying if k in o)
         labels.append(f"{run.name}: {short}" if short else (run.name if run.name != "checkpoints" else path.stem))
@@ -67,7 +71,7 @@ def make_labels(paths: Sequence[Path]) -> List[str]:
 
 def find_checkpoints(cfg: DictConfig) -> List[Tuple[str, Path]]:
     """(label, path) of every checkpoint to compare, in order: ``ckpts``, then the multirun's jobs."""
-    paths = [Path(str(c)).expanduser().resolve() for c in (plain(cfg.get("ckpts")) or [])]
+    paths = [resolve_checkpoint_path(str(c)).resolve() for c in (plain(cfg.get("ckpts")) or [])]
     if cfg.get("multirun"):
         root = Path(str(cfg.multirun)).expanduser().resolve()
         if not root.is_dir():

@@ -51,20 +51,38 @@ def training_space(ckpt: Mapping[str, Any]) -> Tuple[Optional[str], Optional[Dic
     return dataset_rig(train), (dict(space) if space else None)
 
 
+SPACE_MODES = ("auto", "training")
+
+
 def _set_space(
     spec: Dict[str, Any],
     source: str,
     sources: Mapping[str, Any],
     train: Tuple[Optional[str], Optional[Mapping[str, Any]]],
 ) -> None:
-    """Give a set's config the query-grid space chosen by ``sources.space`` (see conf/sources)."""
+    """Give a set's config the query-grid space chosen by ``sources.space`` (see conf/sources).
+
+    ``auto`` (or null) leaves the set its own space: a synthetic set carries the space its
+    people move in (``people_space`` of the placement area: the packaged rigs' people areas, a
+    user rig's well-seen floor), a reader the published space; only a set of the checkpoint's
+    training rig gets the training run's space as given (for the Panoptic people area the same
+    box; given explicitly, it also centres the rendered room, so the suite's frames equal the
+    training run's test frames). ``training`` gives every set the
+    checkpoint's training-space size around the rig's people (the rule before rigs carried their
+    own spaces); a mapping ``{center, size}`` gives every set that space.
+    """
     if "space" in spec:
         return
     mode = sources.get("space", "auto")
+    if mode is None or mode == "auto":
+        rig, space = train
+        if space is not None and rig == source:
+            spec["space"] = dict(space)
+        return
     centre = (sources.get("centers") or {}).get(source)
     if centre is None and spec.get("rig") is not None and Path(str(spec["rig"])).exists():
         centre = user_rig_centre(spec, train[1])
-    if mode == "auto":
+    if mode == "training":
         rig, space = train
         if space is None:
             return
@@ -72,10 +90,10 @@ def _set_space(
             spec["space"] = dict(space)
         elif centre is not None:
             spec["space"] = {"center": list(centre), "size": list(space["size"])}
-    elif isinstance(mode, Mapping):
+    elif isinstance(mode, Mapping) and "size" in mode:
         spec["space"] = {"center": list(mode.get("center") or centre), "size": list(mode["size"])}
-    elif mode is not None:
-        raise ValueError(f"sources.space must be auto, null or {{center, size}}, got {mode!r}")
+    else:
+        raise ValueError(f"sources.space must be auto, training, null or {{center, size}}, got {mode!r}")
 
 
 def rig_centre(cameras: Sequence[Any], train_space: Optional[Mapping[str, Any]]) -> List[float]:

@@ -66,9 +66,26 @@ ERRORS = (FootageError, CalibrationError, CameraError, CheckpointError, PredictE
 
 
 def default_space(cameras: Sequence[Camera], ckpt: Mapping[str, Any]) -> Tuple[Tuple[float, ...], Tuple[float, ...]]:
-    """The capture space of ``space=auto``: the checkpoint's training-space size (its query grid
-    spacing), centred in x, y on the point closest to all optical axes, at the training space's
-    height (z up, floor at z = 0, as in the packaged rigs); 8 x 8 x 2 m at z = 1 m without one."""
+    """The capture space of ``space=auto``: the rig's own, from its calibration (the rule of a
+    user rig's suite set, ``mvgformer.data.synthetic.footprint_space``): the floor cells that its
+    cameras see well, grown by 300 mm, 2 m high, centred 800 mm above the floor (z up, floor at
+    z = 0). A rig whose cameras see no common floor falls back to ``space=training``."""
+    from ..data.synthetic import footprint_space
+
+    try:
+        space = footprint_space(cameras)
+    except ValueError as err:
+        log.warning("space=auto: %s; using space=training instead", err)
+        return training_default_space(cameras, ckpt)
+    return tuple(space.center), tuple(space.size)
+
+
+def training_default_space(
+    cameras: Sequence[Camera], ckpt: Mapping[str, Any]
+) -> Tuple[Tuple[float, ...], Tuple[float, ...]]:
+    """The capture space of ``space=training``: the checkpoint's training-space size (its query
+    grid spacing), centred in x, y on the point closest to all optical axes, at the training
+    space's height; 8 x 8 x 2 m at z = 1 m without one."""
     _, space = training_space(ckpt)
     size = tuple(float(v) for v in space["size"]) if space else DEFAULT_SPACE_SIZE
     return tuple(rig_centre(cameras, space)), size
@@ -79,11 +96,13 @@ def resolve_space(
 ) -> Tuple[Tuple[float, ...], Tuple[float, ...]]:
     if spec in (None, "auto"):
         return default_space(cameras, ckpt)
+    if spec == "training":
+        return training_default_space(cameras, ckpt)
     if isinstance(spec, Mapping) and "center" in spec and "size" in spec:
         center, size = tuple(float(v) for v in spec["center"]), tuple(float(v) for v in spec["size"])
         if len(center) == 3 and len(size) == 3 and all(s > 0 for s in size):
             return center, size
-    raise PredictError(f"space={spec!r}: expected auto or {{center: [x, y, z], size: [sx, sy, sz]}} in mm")
+    raise PredictError(f"space={spec!r}: expected auto, training or {{center: [x, y, z], size: [sx, sy, sz]}} in mm")
 
 
 def joint_convention(num_joints: int):
