@@ -37,3 +37,20 @@ def test_person_embedding_is_joint_plus_instance():
     torch.testing.assert_close(torch.cat([pos[2 * 15 + 4], tgt[2 * 15 + 4]]), full)
     pos_h, _ = QueryEmbedding("human", 3, 15, 8)()
     assert torch.equal(pos_h[0], pos_h[14])
+
+
+def test_the_grid_fills_any_given_space():
+    """For any centre and size (batched), the roots lie in the box, reach its edges on x and y,
+    and are evenly spread (hand rule: N = ceil(sqrt(Q)) points per side, step size / (N - 1))."""
+    gen = torch.Generator().manual_seed(0)
+    centre = torch.cat([torch.rand(6, 2, generator=gen) * 20000 - 10000, torch.full((6, 1), 800.0)], 1)
+    size = torch.cat([torch.rand(6, 2, generator=gen) * 9000 + 3000, torch.full((6, 1), 2000.0)], 1)
+    roots = grid_anchors(100, centre, size)[:, :, 2]  # (6, Q, 3) mid-hips
+    lo, hi = (centre - size / 2)[:, None], (centre + size / 2)[:, None]
+    assert bool(((roots[..., :2] >= lo[..., :2] - 1e-2) & (roots[..., :2] <= hi[..., :2] + 1e-2)).all())
+    assert torch.allclose(roots[..., :2].amin(1), lo[:, 0, :2], atol=1e-2)
+    assert torch.allclose(roots[..., :2].amax(1), hi[:, 0, :2], atol=1e-2)
+    assert torch.allclose(roots[..., 2], centre[:, None, 2].expand(-1, 100))
+    for b in range(6):
+        xs = torch.unique(roots[b, :, 0].round())
+        assert len(xs) == 10 and torch.allclose(xs.diff(), size[b, 0] / 9, atol=1.5)

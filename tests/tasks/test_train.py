@@ -172,3 +172,41 @@ def test_loader_and_thread_settings_stay_out_of_the_cache_key_and_auto_precision
     monkeypatch.undo()
     assert pretrain_mod.cache_key({}, a)[0] == pretrain_mod.cache_key({}, b)[0]
     assert pretrain_mod.cache_key({}, dict(a, sigma=1.5))[0] != pretrain_mod.cache_key({}, a)[0]
+
+
+# a tiny rig-randomized run: random rigs of 2-4 views, two frames per batch (one view count each)
+ANYRIG = [
+    "data=synthetic_anyrig",
+    "data.shared.input_size=[128,72]",
+    "data.train.num_frames=8",
+    "data.train.views_range=[2,4]",
+    "data.train.scene.max_people=2",
+    "data.batch_size=2",
+    "data.eval_sets.anyrig.num_frames=3",
+    "data.eval_sets.anyrig.views_range=[2,4]",
+    *[o for o in TINY if not o.startswith(("debug=", "data."))],
+    "model.net.backbone.depth=18",
+    "model.net.num_layers=2",
+    "model.net.n_points=2",
+    "trainer=cpu",
+    "pretrain=scratch",
+]
+
+
+def test_a_rig_randomized_run_trains_and_validates_with_varying_views(tmp_path):
+    from mvgformer.data import AnyRigDataset
+    from mvgformer.tasks.train import train
+
+    cfg = compose_cfg("train", ANYRIG, tmp_path / "run")
+    assert cfg.val_set == "anyrig" and cfg.monitor == "val/anyrig/mpjpe"
+    train(cfg)
+    metrics = read_metrics(tmp_path / "run")
+    assert metrics["train/global_step"] == 4  # 8 frames, batches of 2
+    # validated and tested on unseen random rigs (an untrained model may match nobody: MPJPE null)
+    assert "best/val/anyrig/mpjpe" in metrics and 0.0 <= metrics["test/anyrig/recall500"] <= 1.0
+    assert "test/anyrig/ap100" in metrics
+    ds = AnyRigDataset(num_frames=8, views_range=(2, 4), views_block=2)
+    assert len({ds.num_views(i) for i in range(8)}) > 1  # the batches did differ in views
+    assert run_config(load_checkpoint(tmp_path / "run" / "checkpoints" / "best.ckpt"))["data"]["train"][
+        "_target_"
+    ].endswith("AnyRigDataset")
