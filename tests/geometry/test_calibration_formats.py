@@ -96,6 +96,16 @@ def test_anipose_toml_matches_opencv(tmp_path):
     check_against_opencv(read_calibration(path))
 
 
+def test_anipose_tables_are_read_in_aniposelib_order_names_sorted_as_text(tmp_path):
+    # aniposelib's CameraGroup.load sorts the table names as text: cam_0, cam_1, cam_10, cam_2, ...
+    blocks = anipose_text().split("\n[metadata]")[0].split("\n\n")
+    left, right = blocks[0], blocks[1].replace("[cam_1]", "[cam_10]")
+    third = blocks[0].replace("[cam_0]", "[cam_2]").replace('name = "left"', 'name = "third"')
+    path = tmp_path / "calibration.toml"
+    path.write_text("\n\n".join([third, right, left]) + "\n")
+    assert [c.name for c in read_calibration(path)] == ["left", "right", "third"]
+
+
 def test_anipose_units_from_the_metadata_or_the_caller(tmp_path):
     metres = tmp_path / "m.toml"
     metres.write_text(anipose_text('units = "m"', scale=1000.0))
@@ -122,19 +132,22 @@ def test_anipose_errors_name_the_camera_and_field(tmp_path):
 
 
 # ----------------------------------------------------------------------------- EasyMocap
-def write_easymocap(folder, with_size=True, rot_for_first=True):
-    """intri.yml / extri.yml as EasyMocap writes them (names list, !!opencv-matrix, T in metres)."""
+def write_easymocap(folder, with_size=True, rot_for_first=True, dist_key="dist", rot_override=None):
+    """intri.yml / extri.yml as EasyMocap writes them (names list, !!opencv-matrix, T in metres);
+    ``dist_key`` None leaves the distortion out, ``rot_override`` writes that Rot_ matrix instead."""
     folder.mkdir(parents=True, exist_ok=True)
     intri = ["%YAML:1.0", "---", "names:"] + [f'  - "{c["name"]}"' for c in CAMS]
     extri = ["%YAML:1.0", "---", "names:"] + [f'  - "{c["name"]}"' for c in CAMS]
     for i, c in enumerate(CAMS):
         intri.append(f"K_{c['name']}: {mat_yaml(3, 3, c['K'])}")
-        intri.append(f"dist_{c['name']}: {mat_yaml(1, 5, c['dist'])}")
+        if dist_key:
+            intri.append(f"{dist_key}_{c['name']}: {mat_yaml(1, 5, c['dist'])}")
         if with_size:
             intri += [f"H_{c['name']}: {c['size'][1]}", f"W_{c['name']}: {c['size'][0]}"]
         extri.append(f"R_{c['name']}: {mat_yaml(3, 1, c['rvec'])}")
         if rot_for_first or i > 0:
-            extri.append(f"Rot_{c['name']}: {mat_yaml(3, 3, rotation(c))}")
+            rot = rotation(c) if rot_override is None else rot_override
+            extri.append(f"Rot_{c['name']}: {mat_yaml(3, 3, rot)}")
         extri.append(f"T_{c['name']}: {mat_yaml(3, 1, np.array(c['t']) / 1000.0)}")
     (folder / "intri.yml").write_text("\n".join(intri) + "\n")
     (folder / "extri.yml").write_text("\n".join(extri) + "\n")
@@ -156,6 +169,21 @@ def test_easymocap_without_image_size_needs_it_from_the_caller(tmp_path):
     (tmp_path / "calib" / "extri.yml").unlink()
     with pytest.raises(CalibrationError, match="extri.yml: EasyMocap calibration file not found"):
         read_calibration(tmp_path / "calib" / "intri.yml")
+
+
+def test_easymocap_reads_d_keys_and_prefers_the_rodrigues_r_as_easymocap_does(tmp_path):
+    # D_<name>: the distortion key EasyMocap's reader falls back to
+    write_easymocap(tmp_path / "d", dist_key="D")
+    check_against_opencv(read_calibration(tmp_path / "d"), atol=1e-5)
+    # R_ and a contradicting Rot_: EasyMocap reads R_ (the Rodrigues vector)
+    write_easymocap(tmp_path / "r", rot_override=np.eye(3))
+    check_against_opencv(read_calibration(tmp_path / "r"), atol=1e-5)
+
+
+def test_easymocap_without_distortion_is_an_error_naming_the_field(tmp_path):
+    write_easymocap(tmp_path / "calib", dist_key=None)
+    with pytest.raises(CalibrationError, match=r"intri.yml: camera 'left': missing field 'dist_left' \(or 'D_left'\)"):
+        read_calibration(tmp_path / "calib")
 
 
 # ----------------------------------------------------------------------------- XRPrimer
@@ -234,6 +262,9 @@ def test_opencv_yaml_matches_opencv_with_rodrigues_or_matrix(tmp_path):
     check_against_opencv(read_calibration(path), atol=1e-5)
     path.write_text("\n".join(lines).replace("num_cameras: 2", "num_cameras: 3") + "\n")
     with pytest.raises(CalibrationError, match="'num_cameras' is 3 but there is no map 'camera_2'"):
+        read_calibration(path)
+    path.write_text("\n".join(line for line in lines if "distortion_coefficients" not in line) + "\n")
+    with pytest.raises(CalibrationError, match="camera 'left': missing field 'distortion_coefficients'"):
         read_calibration(path)
 
 
@@ -320,3 +351,24 @@ def test_the_summary_finds_the_point_all_cameras_look_at():
     text = calibration_summary(cams, "rig")
     assert "3 cameras" in text and "(100.0, 200.0, 900.0) mm" in text and "1280x720" in text
     assert "  4000.0       0.0    2500.0" in text  # the first camera's centre
+
+
+def test_the_package_imports_without_tomllib_and_says_what_reading_toml_needs(tmp_path):
+    """Python 3.10 has no tomllib: the package must still import, and reading an anipose file
+    without tomli installed is an error that says so (run in a fresh interpreter that hides both)."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "calibration.toml"
+    path.write_text(anipose_text())
+    code = (
+        "import sys; sys.modules['tomllib'] = None; sys.modules['tomli'] = None\n"
+        "import mvgformer, mvgformer.geometry as g\n"
+        "try:\n"
+        f"    g.read_calibration({str(path)!r})\n"
+        "except g.CalibrationError as e:\n"
+        "    print('ERROR', e)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "ERROR" in result.stdout and "needs Python 3.11+ or the tomli package" in result.stdout

@@ -8,9 +8,10 @@ unit for its translations, ``units=`` overrides it, and lengths are converted to
 - ``anipose``: ``calibration.toml``, one ``[cam_N]`` table per camera with ``name``, ``size``
   [w, h], ``matrix``, ``distortions``, ``rotation`` (Rodrigues vector, world to camera),
   ``translation``; unit: the board's, mm by default (``[metadata] units`` when present).
-- ``easymocap``: ``intri.yml`` (``names``, ``K_<n>``, ``dist_<n>``, optional ``H_<n>`` /
-  ``W_<n>``) and ``extri.yml`` (``R_<n>`` Rodrigues, ``Rot_<n>`` matrix, ``T_<n>``), world to
-  camera; image size from ``H_`` / ``W_`` or ``image_size=``; unit: metres (EasyMocap's rule).
+- ``easymocap``: ``intri.yml`` (``names``, ``K_<n>``, ``dist_<n>`` or ``D_<n>``, optional
+  ``H_<n>`` / ``W_<n>``) and ``extri.yml`` (``R_<n>`` Rodrigues, read first as EasyMocap does,
+  else ``Rot_<n>`` matrix; ``T_<n>``), world to camera; image size from ``H_`` / ``W_`` or
+  ``image_size=``; unit: metres (EasyMocap's rule).
 - ``xrprimer``: one JSON per camera (a folder of them, or a JSON list) with ``class_name``,
   ``name``, ``width``, ``height``, ``intrinsic`` (3x3 or 4x4), ``extrinsic_r``, ``extrinsic_t``,
   ``world2cam`` (false: camera to world), ``convention``, ``k1``..``k6``, ``p1``, ``p2``; unit:
@@ -27,13 +28,11 @@ detects the format of a file and dispatches.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import cv2
 import numpy as np
-import tomllib
 
 from .calibration_io import CalibrationError, _field, _load_json, _make_camera, _write_json
 from .camera import Camera
@@ -82,7 +81,9 @@ def _rodrigues(rvec: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- anipose (TOML)
 def read_anipose_calibration(path: PathLike, units: Optional[str] = None) -> List[Camera]:
-    """Read aniposelib's ``calibration.toml`` (one ``[cam_N]`` table per camera, in N order).
+    """Read aniposelib's ``calibration.toml`` (one ``[cam_N]`` table per camera, in the order
+    aniposelib's ``CameraGroup.load`` gives: the table names sorted as text, so ``cam_10``
+    comes before ``cam_2``).
 
     Args:
         units: the translation's unit; default ``[metadata] units`` if the file has it, else mm.
@@ -101,13 +102,8 @@ def read_anipose_calibration(path: PathLike, units: Optional[str] = None) -> Lis
     keys = [k for k in data if k != "metadata"]
     if not keys:
         raise CalibrationError(f"{path}: no camera tables ([cam_0], [cam_1], ...)")
-
-    def order(key: str) -> Tuple[int, str]:
-        tail = key.rsplit("_", 1)[-1]
-        return (int(tail) if tail.isdigit() else math.inf, key)  # type: ignore[return-value]
-
     cameras = []
-    for key in sorted(keys, key=order):
+    for key in sorted(keys):
         entry = data[key]
         if not isinstance(entry, dict):
             raise CalibrationError(f"{path}: '{key}' is not a camera table")
@@ -275,15 +271,13 @@ def read_opencv_calibration(path: PathLike, units: Optional[str] = None) -> List
                     f"vector, got {rot_values.size} numbers"
                 )
             dist_node = node.getNode("distortion_coefficients")
-            dist = (
-                np.zeros(5)
-                if dist_node.empty()
-                else _check_plain_distortion(
-                    _node_values(dist_node, path, name, "distortion_coefficients"),
-                    path,
-                    name,
-                    "distortion_coefficients",
+            if dist_node.empty():
+                raise CalibrationError(
+                    f"{path}: camera '{name}': missing field 'distortion_coefficients' (write five zeros "
+                    "for an undistorted camera)"
                 )
+            dist = _check_plain_distortion(
+                _node_values(dist_node, path, name, "distortion_coefficients"), path, name, "distortion_coefficients"
             )
             cameras.append(
                 _make_camera(
@@ -364,13 +358,15 @@ def read_easymocap_calibration(
         cameras = []
         for name in names:
             K = _node_matrix(intri.getNode(f"K_{name}"), intri_path, name, f"K_{name}", (3, 3))
-            dist_node = intri.getNode(f"dist_{name}")
-            dist = (
-                np.zeros(5)
-                if dist_node.empty()
-                else _check_plain_distortion(
-                    _node_values(dist_node, intri_path, name, f"dist_{name}"), intri_path, name, f"dist_{name}"
+            # EasyMocap's own reader: dist_<name>, else D_<name>
+            dist_key = next((k for k in (f"dist_{name}", f"D_{name}") if not intri.getNode(k).empty()), None)
+            if dist_key is None:
+                raise CalibrationError(
+                    f"{intri_path}: camera '{name}': missing field 'dist_{name}' (or 'D_{name}'); write five "
+                    "zeros for an undistorted camera"
                 )
+            dist = _check_plain_distortion(
+                _node_values(intri.getNode(dist_key), intri_path, name, dist_key), intri_path, name, dist_key
             )
             width, height = _node_int(intri.getNode(f"W_{name}")), _node_int(intri.getNode(f"H_{name}"))
             if width is None or height is None:
@@ -380,11 +376,13 @@ def read_easymocap_calibration(
                         f"'H_{name}'); give image_size=[width,height]"
                     )
                 width, height = (int(v) for v in image_size)
-            rot = extri.getNode(f"Rot_{name}")
-            if not rot.empty():
-                R = _node_matrix(rot, extri_path, name, f"Rot_{name}", (3, 3))
+            # EasyMocap's own reader takes the Rodrigues vector R_<name>; Rot_<name> (the matrix it
+            # also writes) only where R_ is missing
+            rvec, rot = extri.getNode(f"R_{name}"), extri.getNode(f"Rot_{name}")
+            if not rvec.empty() or rot.empty():
+                R = _rodrigues(_node_matrix(rvec, extri_path, name, f"R_{name}", (3,)))
             else:
-                R = _rodrigues(_node_matrix(extri.getNode(f"R_{name}"), extri_path, name, f"R_{name}", (3,)))
+                R = _node_matrix(rot, extri_path, name, f"Rot_{name}", (3, 3))
             T = _node_matrix(extri.getNode(f"T_{name}"), extri_path, name, f"T_{name}", (3,))
             cameras.append(
                 _make_camera(extri_path, name=name, K=K, R=R, t=T * scale, dist=dist, width=width, height=height)
