@@ -22,12 +22,16 @@ calibration: ???            # a calibration file of any supported format (mvgfor
 calibration_format: auto    # panoptic | shelf_campus | anipose | easymocap | xrprimer | opencv | auto
 calibration_units: null     # the calibration's length unit where the format leaves it open (mm | cm | m)
 image_size: null            # [W, H] for calibrations that do not store it (Shelf / Campus)
-cameras: null               # a subset of the calibration's cameras, in order (default: all)
+use_cameras: null           # a subset of the calibration's cameras, in order: use_cameras=[front,left,right]
+                            # (`cameras` is the arrangement config group, so the option has its own name)
 match: auto                 # image folders: frames matched by sorted order or by the number in the name
 offsets: null               # camera -> frame offset (rig frame i is that camera's frame i + offset)
 trim: false                 # different frame counts: use the frames every camera has instead of failing
-frames: null                # START:STOP:STEP over the rig's frames, e.g. frames=0:300:5 (Python slice rules)
-space: auto                 # the capture space {center, size} in mm; auto: see docs/your_own_cameras.md
+mixed_fps: false            # videos of different frame rates: pair them frame by frame instead of failing
+frames: null                # START:STOP:STEP over the rig's frames, e.g. frames=0:300:5 (Python slice rules),
+                            # or one frame index (frames=-1: the last)
+space: auto                 # the capture space {center, size} in mm; auto: the floor the cameras see well,
+                            # training: the checkpoint's training-space size (docs/your_own_cameras.md)
 input_size: null            # [W, H] network input; null: the checkpoint's training input size
 batch_size: 1
 device: cpu                 # cpu, cuda, cuda:1, ...

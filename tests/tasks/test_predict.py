@@ -271,6 +271,76 @@ def test_image_size_and_unreadable_files(copy, tmp_path):
         open_footage(tmp_path / "v", cams[:1])
 
 
+def test_frames_as_an_int_or_a_negative_index_follow_python_index_rules():
+    assert parse_frames(3, 5) == [3]  # Hydra passes frames=3 as an int
+    assert parse_frames(-1, 5) == [4] and parse_frames("-1", 5) == [4] and parse_frames("-2:", 5) == [3, 4]
+    with pytest.raises(FootageError, match="no such frame; the rig has 5"):
+        parse_frames(5, 5)
+    with pytest.raises(FootageError, match="expected START:STOP:STEP or a frame index"):
+        parse_frames("x", 5)
+
+
+def _numbered_folders(root, names, numbers, extra=None):
+    """Two cameras' folders of 8 x 8 PNGs f_<n>.png whose pixel value is n (and an extra file)."""
+    for name in names:
+        (root / name).mkdir(parents=True)
+        for n in numbers:
+            cv2.imwrite(str(root / name / f"f_{n}.png"), np.full((8, 8, 3), n, np.uint8))
+    if extra:
+        cv2.imwrite(str(root / extra[0] / extra[1]), np.full((8, 8, 3), 200, np.uint8))
+
+
+def _tiny_cams(names):
+    from mvgformer.geometry import Camera
+
+    K = np.array([[10.0, 0, 4], [0, 10.0, 4], [0, 0, 1]])
+    return [Camera(n, K, np.eye(3), np.array([0, 0, 1000.0]), np.zeros(5), 8, 8) for n in names]
+
+
+def test_one_unnumbered_file_is_an_error_not_a_silent_reordering(tmp_path):
+    cams = _tiny_cams(["A", "B"])
+    _numbered_folders(tmp_path / "in", ["A", "B"], range(1, 13), extra=("B", "f_final.png"))
+    with pytest.raises(
+        FootageError, match=r"camera 'B': .*f_final.png has no frame number of its own, while the files of A"
+    ):
+        open_footage(tmp_path / "in", cams, trim=True)
+    # match=number refuses it too; match=sorted pairs every folder in text order, the same in each
+    with pytest.raises(FootageError, match="match=number but .*f_final.png"):
+        open_footage(tmp_path / "in", cams, match="number")
+    (tmp_path / "in" / "B" / "f_final.png").unlink()
+    footage = open_footage(tmp_path / "in", cams)
+    for frame in range(footage.num_frames):
+        a, b = footage.read(frame)
+        assert a[0, 0, 0] == b[0, 0, 0] == footage.frame_ids[frame]  # A/f_n.png with B/f_n.png
+
+
+def test_frame_id_is_the_first_cameras_own_number_with_offsets_of_either_sign(tmp_path):
+    cams = _tiny_cams(["A", "B"])
+    _numbered_folders(tmp_path / "in", ["A"], range(10, 16))
+    _numbered_folders(tmp_path / "in", ["B"], range(12, 18))
+    # B's file n shows A's moment n - 2: rig frame i is A's frame i and B's frame i + 2
+    footage = open_footage(tmp_path / "in", cams, offsets={"B": 2})
+    assert footage.frame_ids == list(range(10, 16))
+    footage = open_footage(tmp_path / "in", cams, offsets={"A": -2})  # the same alignment, from A's side
+    assert footage.frame_ids == list(range(10, 16)) and footage.read(0)[1][0, 0, 0] == 12
+    # the same with videos (indices): negative offsets are accepted there too
+    videos = tmp_path / "videos"
+    videos.mkdir()
+    write_video(videos / "A.mp4", [np.full((8, 8, 3), 10 * i, np.uint8) for i in range(6)])
+    write_video(videos / "B.mp4", [np.full((8, 8, 3), 10 * i, np.uint8) for i in range(8)])
+    footage = open_footage(videos, cams, offsets={"A": -2}, trim=True)
+    assert footage.frame_ids == [0, 1, 2, 3, 4, 5] and footage.positions[1][:2] == [2, 3]
+
+
+def test_videos_of_different_frame_rates_are_an_error_unless_allowed(tmp_path):
+    cams = _tiny_cams(["A", "B"])
+    write_video(tmp_path / "A.mp4", [np.zeros((8, 8, 3), np.uint8)] * 4, fps=25.0)
+    write_video(tmp_path / "B.mp4", [np.zeros((8, 8, 3), np.uint8)] * 4, fps=30.0)
+    with pytest.raises(FootageError, match=r"different frame rates \(A: 25 fps, B: 30 fps\)"):
+        open_footage(tmp_path, cams)
+    assert open_footage(tmp_path, cams, mixed_fps=True).num_frames == 4
+
+
 def test_a_failure_midway_leaves_the_run_marked_incomplete(copy, ckpt, tmp_path, footage):
     from mvgformer.tasks import predict as task
 
@@ -312,3 +382,21 @@ def test_the_console_script_reports_a_bad_input_and_exits_1(copy, ckpt, tmp_path
     assert proc.returncode == 1
     assert "mvgformer-predict: input" in proc.stderr and "no image folder or video for camera(s) 00_06" in proc.stderr
     assert (tmp_path / "cli" / "INCOMPLETE").is_file() and not (tmp_path / "cli" / "poses.npz").exists()
+
+
+def test_the_camera_subset_option_composes_and_selects_in_order(footage, tmp_path):
+    from mvgformer.tasks.predict import load_inputs
+
+    seq = footage / SEQ
+    cfg = compose_cfg(
+        "predict",
+        [
+            "ckpt=x",
+            f"input={seq / 'hdImgs'}",
+            f"calibration={seq / f'calibration_{SEQ}.json'}",
+            f"use_cameras=[{CMU0[2]},{CMU0[0]}]",
+        ],
+        tmp_path / "subset",
+    )
+    cameras, footage_ = load_inputs(cfg)
+    assert [c.name for c in cameras] == [CMU0[2], CMU0[0]] and len(footage_.read(0)) == 2

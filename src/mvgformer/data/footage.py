@@ -3,13 +3,21 @@
 :func:`open_footage` matches the cameras of a calibration to the entries of an input folder:
 
 - ``<input>/<camera>/`` a folder of images (``.jpg``, ``.jpeg``, ``.png``, ``.bmp``, ``.tif``,
-  ``.tiff``): frames are matched across cameras by sorted file order (``match=sorted``) or by
-  the last number in each file name (``match=number``; ``auto`` picks ``number`` when every
-  name holds a distinct number);
+  ``.tiff``): frames are matched across cameras by sorted file order (``match=sorted``, names
+  sorted as text in every folder) or by the last number in each file name (``match=number``).
+  ``auto`` decides for the whole rig: ``number`` when every name of every folder holds a
+  distinct number, ``sorted`` when no folder is numbered, and an error naming the file when
+  some folders are numbered and another is not (their orders would disagree);
 - ``<input>/<camera>.<ext>`` a video (``.mp4``, ``.avi``, ``.mov``, ``.mkv``, ``.webm``, read
-  with OpenCV's VideoCapture): frames are matched by index.
+  with OpenCV's VideoCapture): frames are matched by index. Videos of different frame rates
+  are an error unless ``mixed_fps`` allows them.
 
-``offsets`` shifts a camera's frames (rig frame ``i`` is that camera's frame ``i + offset``).
+``offsets`` shifts a camera's frames, the same way for every kind of footage: rig frame ``i`` is
+that camera's frame ``i + offset`` (its file number, or its index in a video or a sorted
+folder); offsets may be negative. The rig's frames are those every camera has; frames a camera
+has before the rig's first frame are skipped, any other frame that not every camera has is an
+error unless ``trim``. A rig frame's
+``frame_id`` is the first camera's own frame number (file number or index) of that frame.
 Every problem is a :class:`FootageError` naming the camera and file: a camera with no input, an
 input that matches no camera, different frame counts (each camera's count is listed; ``trim``
 keeps the frames all cameras have), an unreadable file, an image whose size differs from the
@@ -52,11 +60,13 @@ class ImageFolder:
         if not files:
             raise FootageError(f"camera '{camera.name}': {folder} holds no images ({', '.join(IMAGE_SUFFIXES)})")
         numbers = [_last_number(p.name) for p in files]
-        numbered = all(n is not None for n in numbers) and len(set(numbers)) == len(numbers)
-        if match == "number" and not numbered:
-            bad = next(p for p, n in zip(files, numbers) if n is None or numbers.count(n) > 1)
-            raise FootageError(f"camera '{camera.name}': match=number but {bad} has no frame number of its own")
-        if match == "number" or (match == "auto" and numbered):
+        self.numbered = all(n is not None for n in numbers) and len(set(numbers)) == len(numbers)
+        self.unnumbered = next((p for p, n in zip(files, numbers) if n is None or numbers.count(n) > 1), None)
+        if match == "number" and not self.numbered:
+            raise FootageError(
+                f"camera '{camera.name}': match=number but {self.unnumbered} has no frame number of its own"
+            )
+        if match == "number":
             order = sorted(range(len(files)), key=lambda i: numbers[i])
             self.files = [files[i] for i in order]
             self.frame_ids: List[int] = [int(numbers[i]) for i in order]  # type: ignore[arg-type]
@@ -86,6 +96,7 @@ class VideoFile:
 
     kind = "video"
     by_number = False
+    numbered = False
 
     def __init__(self, camera: Camera, path: Path) -> None:
         self.camera, self.path = camera, path
@@ -189,6 +200,7 @@ def open_footage(
     offsets: Optional[Mapping[str, int]] = None,
     trim: bool = False,
     all_cameras: Optional[Sequence[str]] = None,
+    mixed_fps: bool = False,
 ) -> Footage:
     """Match ``cameras`` to the image folders / videos in ``root`` and check their frames.
 
@@ -199,6 +211,7 @@ def open_footage(
         trim: keep the frames every camera has instead of failing on different counts.
         all_cameras: every camera name of the calibration (entries of unused cameras are not
             errors); default the names of ``cameras``.
+        mixed_fps: allow videos of different frame rates (paired frame by frame).
     """
     root = Path(root)
     if not root.is_dir():
@@ -226,37 +239,45 @@ def open_footage(
         raise FootageError(f"offsets: unknown camera(s) {bad} (cameras: {', '.join(names)})")
     sources: List[Source] = []
     try:
+        folders = [cam for cam in cameras if entries[cam.name].is_dir()]
+        by_number = match == "number"
+        if match == "auto" and folders:
+            probe = {cam.name: ImageFolder(cam, entries[cam.name], "sorted") for cam in folders}
+            numbered = [n for n, f in probe.items() if f.numbered]
+            plain = [n for n, f in probe.items() if not f.numbered]
+            if numbered and plain:
+                raise FootageError(
+                    f"camera '{plain[0]}': {probe[plain[0]].unnumbered} has no frame number of its own, while the "
+                    f"files of {', '.join(numbered)} are numbered; rename or remove it, or give match=sorted "
+                    "(every folder in sorted name order) or match=number"
+                )
+            by_number = bool(numbered) and len(folders) == len(cameras)
         for cam in cameras:
             path = entries[cam.name]
-            sources.append(ImageFolder(cam, path, match) if path.is_dir() else VideoFile(cam, path))
-        numbered = all(s.by_number for s in sources)
-        if numbered:  # frames matched by number: the numbers all cameras share, shifted by offsets
-            shifted = [
-                {fid - int(offsets.get(c.name, 0)): i for i, fid in enumerate(s.frame_ids)}
-                for c, s in zip(cameras, sources)
-            ]
-            common = sorted(set.intersection(*(set(m) for m in shifted)))
-            counts = {c.name: len(m) for c, m in zip(cameras, shifted)}
-            if not trim and any(len(m) != len(common) for m in shifted):
-                raise FootageError(_count_message(root, counts, f"{len(common)} frame numbers are common to all"))
-            positions = [[m[f] for f in common] for m in shifted]
-            frame_ids = common
-        else:
-            usable = {c.name: len(s) - int(offsets.get(c.name, 0)) for c, s in zip(cameras, sources)}
-            for c, s in zip(cameras, sources):
-                if not 0 <= int(offsets.get(c.name, 0)) < len(s):
-                    raise FootageError(f"camera '{c.name}': offset {offsets[c.name]} is outside its {len(s)} frames")
-            n = min(usable.values())
-            if not trim and len(set(usable.values())) > 1:
-                raise FootageError(
-                    _count_message(
-                        root,
-                        {c.name: len(s) for c, s in zip(cameras, sources)},
-                        "frames after offsets: " + ", ".join(f"{k} {v}" for k, v in usable.items()),
-                    )
-                )
-            positions = [[i + int(offsets.get(c.name, 0)) for i in range(n)] for c in cameras]
-            frame_ids = list(range(n))
+            sources.append(
+                ImageFolder(cam, path, "number" if by_number else "sorted") if path.is_dir() else VideoFile(cam, path)
+            )
+        rates = {c.name: s.fps for c, s in zip(cameras, sources) if isinstance(s, VideoFile) and s.fps > 0}
+        if not mixed_fps and len({round(r, 3) for r in rates.values()}) > 1:
+            raise FootageError(
+                f"input {root}: the videos have different frame rates ("
+                + ", ".join(f"{k}: {v:g} fps" for k, v in rates.items())
+                + "); frames would be paired by index; convert them to one rate, or give mixed_fps=true"
+            )
+        # rig frame i is camera c's frame number (or index) i + offset_c: the frames all cameras have
+        ids = [s.frame_ids for s in sources]  # each camera's frame numbers / indices, in order
+        lookup = [{fid - int(offsets.get(c.name, 0)): i for i, fid in enumerate(f)} for c, f in zip(cameras, ids)]
+        common = sorted(set.intersection(*(set(m) for m in lookup)))
+        # a camera that started earlier (frames before the rig's first) is fine; any other frame
+        # that not every camera has is a mismatch unless trim
+        if common and not trim and any(sum(k >= common[0] for k in m) != len(common) for m in lookup):
+            counts = {c.name: len(s) for c, s in zip(cameras, sources)}
+            detail = f"{len(common)} frames are common to all"
+            if offsets:
+                detail += " after offsets " + ", ".join(f"{k} {v:+d}" for k, v in offsets.items())
+            raise FootageError(_count_message(root, counts, detail))
+        positions = [[m[f] for f in common] for m in lookup]
+        frame_ids = [int(ids[0][p]) for p in positions[0]]  # the first camera's own frame numbers
         if not frame_ids:
             raise FootageError(f"input {root}: no frame is common to all cameras")
         footage = Footage(list(cameras), sources, positions, frame_ids)
@@ -276,11 +297,23 @@ def _count_message(root: Path, counts: Mapping[str, int], detail: str) -> str:
     )
 
 
-def parse_frames(spec: Union[None, str, Sequence[int]], num_frames: int) -> List[int]:
+def parse_frames(spec: Union[None, int, str, Sequence[int]], num_frames: int) -> List[int]:
     """Rig frame indices from ``START:STOP:STEP`` (Python slice rules; any part may be empty), a
-    list ``[start, stop, step]``, or None (all)."""
+    single index ``I`` (Python index rules: ``-1`` is the last frame; Hydra passes ``frames=3`` as
+    an int), a list ``[start, stop, step]``, or None (all)."""
     if spec is None or spec == "":
         return list(range(num_frames))
+    if isinstance(spec, bool):
+        raise FootageError(f"frames={spec}: expected START:STOP:STEP or a frame index")
+    single = isinstance(spec, int) or (isinstance(spec, str) and ":" not in spec)
+    if single:
+        try:
+            index = int(spec)
+        except ValueError:
+            raise FootageError(f"frames={spec}: expected START:STOP:STEP or a frame index") from None
+        if not -num_frames <= index < num_frames:
+            raise FootageError(f"frames={spec}: no such frame; the rig has {num_frames} (0 to {num_frames - 1})")
+        return [range(num_frames)[index]]
     if isinstance(spec, str):
         parts = spec.split(":")
         if len(parts) > 3:
@@ -291,8 +324,6 @@ def parse_frames(spec: Union[None, str, Sequence[int]], num_frames: int) -> List
             raise FootageError(f"frames={spec}: expected integers in START:STOP:STEP") from None
     else:
         values = [None if v is None else int(v) for v in spec]
-    if len(values) == 1:
-        values = [values[0], None if values[0] is None else values[0] + 1]
     step = values[2] if len(values) > 2 else None
     if step is not None and step <= 0:
         raise FootageError(f"frames={spec}: the step must be positive")

@@ -293,7 +293,7 @@ def load_inputs(cfg: DictConfig) -> Tuple[List[Camera], Footage]:
         tuple(size) if size else None,
         cfg.get("calibration_units"),
     )
-    names = plain(cfg.get("cameras"))
+    names = plain(cfg.get("use_cameras"))
     cameras = select_cameras(all_cams, list(names), where=str(cfg.calibration)) if names else list(all_cams)
     footage = open_footage(
         str(cfg.input),
@@ -302,6 +302,7 @@ def load_inputs(cfg: DictConfig) -> Tuple[List[Camera], Footage]:
         plain(cfg.get("offsets")) or {},
         bool(cfg.get("trim", False)),
         [c.name for c in all_cams],
+        mixed_fps=bool(cfg.get("mixed_fps", False)),
     )
     return cameras, footage
 
