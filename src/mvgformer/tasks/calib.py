@@ -6,6 +6,7 @@
     mvgformer-calib convert in=calibration_160422_ultimatum1.json out=calib/intri.yml
     mvgformer-calib convert in=intri.yml out=rig.toml cameras=1,3,5 rename=left,mid,right
     mvgformer-calib convert in=cams/ out=rig.json format=panoptic units=m
+    mvgformer-calib align in=calibration.toml out=aligned.toml [up=-y] [floor=-1250 | floor=floor.txt]
 
 Arguments are ``key=value``:
 
@@ -19,7 +20,15 @@ Arguments are ``key=value``:
 - ``image_size``: ``WIDTHxHEIGHT`` for inputs that do not store it (Shelf / Campus, EasyMocap
   without H_/W_);
 - ``cameras``: a comma-separated subset of camera names, in the order to keep;
-- ``rename``: new names for the kept cameras, comma-separated, same count.
+- ``rename``: new names for the kept cameras, comma-separated, same count;
+- ``up``: align: the world's up axis (``+x``, ``-y``, ...; default: estimated from the cameras,
+  which are taken to be mounted upright with little roll);
+- ``floor``: align: the floor's height along up in the input's world (mm), or a text / ``.npy``
+  file of 3D floor points (x y z per row, mm); default: the input's origin is on the floor.
+
+``align`` writes the calibration in a z-up world with the floor at z = 0, turning the world by
+the smallest rotation that takes up to +z (the yaw is kept) (:mod:`mvgformer.geometry.alignment`).
+``show`` warns when the cameras' up direction is more than 30 degrees from +z.
 
 Formats: panoptic, shelf_campus, anipose, easymocap, xrprimer, opencv
 (:mod:`mvgformer.geometry.calibration`). Errors name the file and field and exit with status 2.
@@ -27,16 +36,34 @@ Formats: panoptic, shelf_campus, anipose, easymocap, xrprimer, opencv
 
 from __future__ import annotations
 
+import math
 import sys
 from dataclasses import replace
+from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
+import numpy as np
+
 from ..geometry import CalibrationError, Camera, CameraError, select_cameras
+from ..geometry.alignment import align_cameras, parse_up, tilt_warning
 from ..geometry.calibration import FORMATS, calibration_summary, format_from_name, read_calibration, write_calibration
 
 KEYS = {
     "show": {"in", "in_format", "units", "image_size", "cameras", "rename"},
     "convert": {"in", "out", "format", "in_format", "units", "out_units", "image_size", "cameras", "rename"},
+    "align": {
+        "in",
+        "out",
+        "format",
+        "in_format",
+        "units",
+        "out_units",
+        "image_size",
+        "cameras",
+        "rename",
+        "up",
+        "floor",
+    },
 }
 
 
@@ -50,7 +77,7 @@ def parse_args(argv: Sequence[str]) -> Tuple[str, Dict[str, str]]:
         raise UsageError(__doc__ or "")
     command, rest = argv[0], argv[1:]
     if command not in KEYS:
-        raise UsageError(f"unknown command '{command}' (show, convert)")
+        raise UsageError(f"unknown command '{command}' (show, convert, align)")
     args: Dict[str, str] = {}
     for token in rest:
         if "=" not in token:
@@ -61,8 +88,8 @@ def parse_args(argv: Sequence[str]) -> Tuple[str, Dict[str, str]]:
         args[key] = value
     if "in" not in args:
         raise UsageError(f"{command}: in=FILE is required")
-    if command == "convert" and "out" not in args:
-        raise UsageError("convert: out=FILE is required")
+    if command in ("convert", "align") and "out" not in args:
+        raise UsageError(f"{command}: out=FILE is required")
     return command, args
 
 
@@ -99,17 +126,53 @@ def load(args: Dict[str, str]) -> List[Camera]:
     return cameras
 
 
+def floor_argument(text: Optional[str]):
+    """``floor=``: None, a height in mm, or the (N, 3) points of a text / .npy file (mm)."""
+    if text is None:
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        pass
+    path = Path(text)
+    if not path.is_file():
+        raise UsageError(f"floor={text}: neither a height in mm nor a file of 3D floor points")
+    try:
+        points = (
+            np.load(path)
+            if path.suffix == ".npy"
+            else np.loadtxt(path, delimiter="," if path.suffix == ".csv" else None)
+        )
+    except ValueError as exc:
+        raise UsageError(f"floor={text}: cannot read 3D points (x y z per row, mm): {exc}") from None
+    points = np.asarray(points, float)
+    if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
+        raise UsageError(f"floor={text}: expected rows of x y z (mm), got shape {points.shape}")
+    return points
+
+
 def run(argv: Sequence[str]) -> str:
     """Run one command; returns what it prints."""
     command, args = parse_args(argv)
     cameras = load(args)
     if command == "show":
-        return calibration_summary(cameras, f"{args['in']}")
+        summary = calibration_summary(cameras, f"{args['in']}")
+        warning = tilt_warning(cameras, args["in"])
+        return summary if warning is None else f"{summary}\nWARNING: {warning}"
     fmt = args.get("format") or format_from_name(args["out"])
     if fmt is None:
         raise UsageError(f"out={args['out']}: give format=... ({', '.join(FORMATS)}); the name does not tell")
+    note = ""
+    if command == "align":
+        try:
+            up = parse_up(args["up"]) if "up" in args else None
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        cameras, alignment = align_cameras(cameras, up, floor_argument(args.get("floor")))
+        turned = math.degrees(math.acos(float(np.clip((np.trace(alignment.Q) - 1) / 2, -1, 1))))
+        note = f" (world turned by {turned:.1f} deg, floor moved by {alignment.d[2]:+.1f} mm)"
     written = write_calibration(cameras, args["out"], fmt, args.get("out_units"))
-    return f"wrote {len(cameras)} cameras as {fmt} to {written}"
+    return f"wrote {len(cameras)} cameras as {fmt} to {written}{note}"
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

@@ -144,10 +144,28 @@ def build_suite_sets(
         if not spec.get("rig") and source == "user":
             raise ValueError(f"suite set '{name}': source 'user' needs rig=<calibration file>")
         _set_space(spec, source, sources, train)
+        if source == "user":
+            warn_if_tilted(spec)
         out[name] = spec
     if not out:
         raise ValueError(f"suite '{suite.get('name')}' has no sets")
     return out
+
+
+def warn_if_tilted(spec: Mapping[str, Any]) -> Optional[str]:
+    """Log (and return) a warning naming a user rig's file when its world is not z-up."""
+    from ..geometry import load_calibration
+    from ..geometry.alignment import tilt_warning
+
+    if spec.get("rig") is None or not Path(str(spec["rig"])).exists():
+        return None
+    size = spec.get("rig_image_size")
+    warning = tilt_warning(
+        load_calibration(str(spec["rig"]), image_size=tuple(size) if size else None), str(spec["rig"])
+    )
+    if warning:
+        log.warning(warning)
+    return warning
 
 
 def is_real(spec: Mapping[str, Any]) -> bool:

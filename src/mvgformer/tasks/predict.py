@@ -43,6 +43,7 @@ from ..data.images import normalize_images, warp_image
 from ..data.sample import assemble_sample
 from ..geometry import Camera, CameraError, get_convention, select_cameras, stack_cameras
 from ..geometry.affine import get_affine
+from ..geometry.alignment import WorldAlignment, align_cameras, parse_up, tilt_warning
 from ..geometry.calibration import CalibrationError, read_calibration
 from .checkpoint import CheckpointError, build_module, load_checkpoint
 from .config_tools import plain
@@ -308,6 +309,26 @@ def load_inputs(cfg: DictConfig) -> Tuple[List[Camera], Footage]:
 
 
 @torch.no_grad()
+def world_of(cameras: List[Camera], cfg: DictConfig) -> Tuple[List[Camera], Optional[WorldAlignment]]:
+    """The cameras the network sees: with ``align=true`` in a z-up world with the floor at z = 0
+    (poses go back to the calibration's frame through the returned alignment); otherwise as
+    given, with a warning naming the file when the world looks tilted by more than 30 deg."""
+    if not cfg.get("align", False):
+        warning = tilt_warning(cameras, str(cfg.calibration))
+        if warning:
+            log.warning(warning)
+        return cameras, None
+    up = cfg.get("align_up")
+    try:
+        up = parse_up(str(up)) if up else None
+    except ValueError as exc:
+        raise PredictError(f"align_up: {exc}") from None
+    floor = cfg.get("align_floor")
+    aligned, alignment = align_cameras(cameras, up, None if floor is None else float(floor))
+    log.info("align=true: the world turned by %s, shifted by %s mm", np.round(alignment.Q, 3).tolist(), alignment.d)
+    return aligned, alignment
+
+
 def predict(cfg: DictConfig, out: Path) -> Dict[str, Any]:
     """Run the prediction into ``out``; returns a summary (frames, persons, seconds, files)."""
     quiet_known_warnings()
@@ -317,6 +338,7 @@ def predict(cfg: DictConfig, out: Path) -> Dict[str, Any]:
     try:
         ckpt = load_checkpoint(str(cfg.ckpt))
         cameras, footage = load_inputs(cfg)
+        cameras, alignment = world_of(cameras, cfg)
         frames = parse_frames(plain(cfg.get("frames")), footage.num_frames)
         space = resolve_space(plain(cfg.get("space")), cameras, ckpt)
         input_size = tuple(plain(cfg.get("input_size")) or training_input_size(ckpt) or ())
@@ -367,7 +389,7 @@ def predict(cfg: DictConfig, out: Path) -> Dict[str, Any]:
                         "frame": f,
                         "frame_id": footage.frame_ids[f],
                         "files": footage.files(f),
-                        "poses": poses,
+                        "poses": poses if alignment is None else alignment.to_original(poses),  # the user's frame
                         "scores": scores,
                     }
                 )
