@@ -16,6 +16,10 @@ Outputs in the run directory:
 - with ``viz=true``: ``viz/<frame>_views.jpg`` (every view with the reprojected skeletons) and
   ``viz/<frame>_3d.png``; with ``video=true``: ``video/<camera>.mp4``.
 
+The parts live where they belong: this module runs a prediction (inputs, world, capture space,
+samples, the loop); :mod:`.predict_outputs` writes the poses; :mod:`mvgformer.viz.overlays`
+draws the pictures; :mod:`mvgformer.viz.video` writes the MP4s.
+
 While it runs, and after a failure, the run directory holds ``INCOMPLETE`` (with the error);
 ``poses.*`` and the MP4s appear only when every frame is done.
 """
@@ -24,14 +28,11 @@ from __future__ import annotations
 
 import json
 import logging
-import math
-import os
 import time
 import traceback
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
-import cv2
 import numpy as np
 import torch
 from omegaconf import DictConfig
@@ -45,11 +46,14 @@ from ..geometry import Camera, CameraError, get_convention, select_cameras, stac
 from ..geometry.affine import get_affine
 from ..geometry.alignment import WorldAlignment, align_cameras, parse_up, tilt_warning
 from ..geometry.calibration import CalibrationError, read_calibration
+from ..viz.overlays import draw_overlays, write_frame_viz
+from ..viz.video import Videos, VideoWriteError
 from .checkpoint import CheckpointError, build_module, load_checkpoint
 from .config_tools import plain
 from .eval import postprocess_overrides, rig_centre, training_input_size, training_space
 from .hydra_app import hydra_app, quiet_known_warnings
 from .locations import output_dir
+from .predict_outputs import write_poses
 from .reporting import echo
 
 log = logging.getLogger(__name__)
@@ -63,7 +67,7 @@ class PredictError(ValueError):
     """A prediction run that cannot start (bad options); the message names the option."""
 
 
-ERRORS = (FootageError, CalibrationError, CameraError, CheckpointError, PredictError)
+ERRORS = (FootageError, CalibrationError, CameraError, CheckpointError, PredictError, VideoWriteError)
 
 
 def default_space(cameras: Sequence[Camera], ckpt: Mapping[str, Any]) -> Tuple[Tuple[float, ...], Tuple[float, ...]]:
@@ -137,143 +141,6 @@ def make_sample(
     )
 
 
-# ----------------------------------------------------------------------------- drawing
-def draw_overlays(
-    images: Sequence[np.ndarray], poses: np.ndarray, cams: Mapping[str, torch.Tensor], limbs
-) -> List[np.ndarray]:
-    """Each original view (H, W, 3) RGB with the (P, J, 3) poses reprojected, as new images."""
-    from ..viz.views import PRED_COLORS, draw_poses_2d, project_to_view
-
-    out = [im.copy() for im in images]
-    if len(poses) == 0:
-        return out
-    eye = torch.eye(3, dtype=torch.float64).expand(len(images), 3, 3)
-    uv, front = project_to_view(
-        torch.as_tensor(poses, dtype=torch.float64), cams["K"], cams["R"], cams["t"], cams["dist"], eye
-    )  # (V, P, J, 2), (V, P, J)
-    for v, image in enumerate(out):
-        scale = max(1, round(max(image.shape[:2]) / 500))
-        for p in range(len(poses)):
-            draw_poses_2d(
-                image,
-                uv[v, p : p + 1].numpy(),
-                front[v, p : p + 1].numpy(),
-                PRED_COLORS[p % len(PRED_COLORS)],
-                limbs,
-                thickness=scale,
-                radius=scale + 1,
-            )
-    return out
-
-
-def tile(images: Sequence[np.ndarray], names: Sequence[str], width: int = 480) -> np.ndarray:
-    """The views in a grid of up to 3 columns, each resized to ``width`` pixels, named."""
-    cols = min(3, len(images))
-    rows = math.ceil(len(images) / cols)
-    resized = [cv2.resize(im, (width, max(1, round(im.shape[0] * width / im.shape[1])))) for im in images]
-    h = max(r.shape[0] for r in resized)
-    canvas = np.zeros((rows * h, cols * width, 3), np.uint8)
-    for i, (im, name) in enumerate(zip(resized, names)):
-        y, x = (i // cols) * h, (i % cols) * width
-        canvas[y : y + im.shape[0], x : x + width] = im
-        cv2.putText(canvas, name, (x + 6, y + 18), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1, cv2.LINE_AA)
-    return canvas
-
-
-class Videos:
-    """One MP4 writer per camera, written under temporary names and renamed by :meth:`finish`."""
-
-    def __init__(self, folder: Path, cameras: Sequence[Camera], fps: float) -> None:
-        folder.mkdir(parents=True, exist_ok=True)
-        self.final = [folder / f"{c.name}.mp4" for c in cameras]
-        self.tmp = [folder / f".{c.name}.partial.mp4" for c in cameras]
-        fourcc = cv2.VideoWriter_fourcc(*"mp4v")
-        self.writers = [cv2.VideoWriter(str(t), fourcc, float(fps), c.image_size) for t, c in zip(self.tmp, cameras)]
-        for w, t in zip(self.writers, self.tmp):
-            if not w.isOpened():
-                raise PredictError(f"cannot write the video {t} (no MP4 encoder in this OpenCV build?)")
-
-    def write(self, images: Sequence[np.ndarray]) -> None:
-        for w, im in zip(self.writers, images):
-            w.write(cv2.cvtColor(im, cv2.COLOR_RGB2BGR))
-
-    def finish(self) -> List[Path]:
-        for w in self.writers:
-            w.release()
-        for t, f in zip(self.tmp, self.final):
-            os.replace(t, f)
-        return self.final
-
-    def abort(self) -> None:
-        for w in self.writers:
-            w.release()
-
-
-# ----------------------------------------------------------------------------- outputs
-def _atomic_write(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.partial{path.suffix}")
-    write(tmp)
-    os.replace(tmp, path)
-
-
-def write_poses(
-    out: Path, records: List[Dict[str, Any]], convention, cameras: Sequence[Camera], space, ckpt_path: str
-) -> Tuple[Path, Path]:
-    """``poses.npz`` and ``poses.json`` from per-frame records (``frame``, ``frame_id``,
-    ``files``, ``poses`` (P, J, 3), ``scores`` (P,))."""
-    F, J = len(records), len(convention.joints)
-    P = max([1] + [len(r["scores"]) for r in records])
-    poses = np.zeros((F, P, J, 4), np.float32)
-    valid = np.zeros((F, P), bool)
-    for i, r in enumerate(records):
-        n = len(r["scores"])
-        poses[i, :n, :, :3] = r["poses"]
-        poses[i, :n, :, 3] = np.asarray(r["scores"])[:, None]
-        valid[i, :n] = True
-    arrays = {
-        "poses": poses,
-        "valid": valid,
-        "frame": np.array([r["frame"] for r in records], np.int64),
-        "frame_id": np.array([r["frame_id"] for r in records], np.int64),
-        "joint_names": np.array(convention.joints),
-        "convention": np.array(convention.name),
-        "cameras": np.array([c.name for c in cameras]),
-        "units": np.array("mm"),
-        "space_center": np.array(space[0]),
-        "space_size": np.array(space[1]),
-    }
-    npz, js = out / "poses.npz", out / "poses.json"
-    _atomic_write(npz, lambda p: np.savez_compressed(open(p, "wb"), **arrays))
-    document = {
-        "convention": convention.name,
-        "joint_names": list(convention.joints),
-        "units": "mm",
-        "layout": "per person: joints x [x, y, z, score]; score = the detection's score, the same for every joint",
-        "checkpoint": str(ckpt_path),
-        "cameras": [c.name for c in cameras],
-        "space": {"center": list(space[0]), "size": list(space[1])},
-        "frames": [
-            {
-                "frame": r["frame"],
-                "frame_id": r["frame_id"],
-                "files": r["files"],
-                "persons": [
-                    {
-                        "score": float(s),
-                        "joints": np.concatenate([np.asarray(p, np.float64), np.full((J, 1), float(s))], 1)
-                        .round(3)
-                        .tolist(),
-                    }
-                    for p, s in zip(r["poses"], r["scores"])
-                ],
-            }
-            for r in records
-        ],
-    }
-    _atomic_write(js, lambda p: p.write_text(json.dumps(document, indent=1)))
-    return npz, js
-
-
 # ----------------------------------------------------------------------------- the run
 def _device(name: str) -> torch.device:
     try:
@@ -308,7 +175,6 @@ def load_inputs(cfg: DictConfig) -> Tuple[List[Camera], Footage]:
     return cameras, footage
 
 
-@torch.no_grad()
 def world_of(cameras: List[Camera], cfg: DictConfig) -> Tuple[List[Camera], Optional[WorldAlignment]]:
     """The cameras the network sees: with ``align=true`` in a z-up world with the floor at z = 0
     (poses go back to the calibration's frame through the returned alignment); otherwise as
@@ -329,6 +195,7 @@ def world_of(cameras: List[Camera], cfg: DictConfig) -> Tuple[List[Camera], Opti
     return aligned, alignment
 
 
+@torch.no_grad()
 def predict(cfg: DictConfig, out: Path) -> Dict[str, Any]:
     """Run the prediction into ``out``; returns a summary (frames, persons, seconds, files)."""
     quiet_known_warnings()
@@ -425,24 +292,6 @@ def predict(cfg: DictConfig, out: Path) -> Dict[str, Any]:
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
-
-
-def write_frame_viz(
-    folder: Path, frame: int, drawn: Sequence[np.ndarray], cameras: Sequence[Camera], poses: np.ndarray, with_3d: bool
-) -> None:
-    folder.mkdir(parents=True, exist_ok=True)
-    grid = tile(drawn, [c.name for c in cameras])
-    cv2.imwrite(str(folder / f"{frame:06d}_views.jpg"), cv2.cvtColor(grid, cv2.COLOR_RGB2BGR))
-    if with_3d:
-        from ..viz.skeleton3d import plot_skeletons_3d
-
-        centres = np.stack([c.position for c in cameras])
-        plot_skeletons_3d(
-            pred=poses,
-            cameras=centres,
-            title=f"frame {frame}: {len(poses)} persons",
-            path=folder / f"{frame:06d}_3d.png",
-        )
 
 
 def run(cfg: DictConfig) -> Dict[str, Any]:
