@@ -168,3 +168,15 @@ def test_the_example_user_rig_is_z_up():
     from mvgformer.tasks.locations import repo_root
 
     assert tilt_degrees(read_calibration(repo_root() / "docs" / "examples" / "user_rig.toml")) < 5.0
+
+
+def test_an_estimate_near_a_world_axis_snaps_to_it():
+    from mvgformer.geometry.alignment import snap_to_axis
+
+    tilt = Rotation.from_euler("x", 3, degrees=True).as_matrix()
+    rig = in_world(z_up_rig(), tilt, np.zeros(3))  # 3 deg off z: what a few degrees of camera roll give
+    aligned, alignment = align_cameras(rig)
+    assert np.allclose(alignment.Q, np.eye(3))  # left as it is
+    np.testing.assert_allclose(snap_to_axis(np.array([0.05, -0.9987, 0.0])), [0, -1, 0])
+    steep = in_world(z_up_rig(), Rotation.from_euler("x", 8, degrees=True).as_matrix(), np.zeros(3))
+    assert not np.allclose(align_cameras(steep)[1].Q, np.eye(3))

@@ -9,7 +9,10 @@ z up with the floor at z = 0, so such a world is aligned first:
   whatever its pitch: up is the direction most perpendicular to all x axes (the smallest right
   singular vector of the stacked axes), signed to agree with the cameras' image-up directions
   (minus the second rows of R). With fewer than two distinct x axes the mean image-up is used.
-  ``up=+y`` (or ``-x``, ...) names it instead.
+  ``up=+y`` (or ``-x``, ...) names it instead. An estimate within 5 degrees of a world axis is
+  taken to be that axis: a calibration's world is usually axis-aligned (z up, or y down), and a
+  few degrees of camera roll would otherwise tilt an upright world (the example rig's cameras
+  give 2.7 degrees).
 - the world is turned by the smallest rotation taking up to +z (so the yaw about the vertical is
   kept), and shifted along z so that the floor is at z = 0: ``floor`` is a height along up in
   the original world (mm), or the median height of given 3D floor points (the origin is kept
@@ -30,6 +33,7 @@ import numpy as np
 from .camera import Camera
 
 TILT_WARNING_DEG = 30.0  # a calibration whose estimated up is further from +z gets a warning
+SNAP_DEG = 5.0  # an estimated up this close to a world axis is taken to be that axis
 AXES = {"x": 0, "y": 1, "z": 2}
 
 
@@ -123,11 +127,22 @@ def floor_height(up: np.ndarray, floor: Union[None, float, np.ndarray]) -> float
     return float(np.median(points @ up))
 
 
+def snap_to_axis(up: np.ndarray, degrees: float = SNAP_DEG) -> np.ndarray:
+    """``up`` replaced by the nearest signed world axis when within ``degrees`` of it."""
+    k = int(np.argmax(np.abs(up)))
+    if math.degrees(math.acos(min(1.0, abs(float(up[k]))))) <= degrees:
+        axis = np.zeros(3)
+        axis[k] = math.copysign(1.0, float(up[k]))
+        return axis
+    return up
+
+
 def world_alignment(
     cameras: Sequence[Camera], up: Optional[np.ndarray] = None, floor: Union[None, float, np.ndarray] = None
 ) -> WorldAlignment:
-    """The alignment of ``cameras``' world: ``up`` (estimated when None) to +z, floor to z = 0."""
-    up = estimate_up(cameras) if up is None else np.asarray(up, float) / np.linalg.norm(up)
+    """The alignment of ``cameras``' world: ``up`` (estimated when None, snapped to a world axis
+    within 5 degrees) to +z, floor to z = 0."""
+    up = snap_to_axis(estimate_up(cameras)) if up is None else np.asarray(up, float) / np.linalg.norm(up)
     Q = rotation_between(up, np.array([0.0, 0.0, 1.0]))
     return WorldAlignment(Q, np.array([0.0, 0.0, -floor_height(up, floor)]))
 

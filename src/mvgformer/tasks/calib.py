@@ -23,8 +23,11 @@ Arguments are ``key=value``:
 - ``rename``: new names for the kept cameras, comma-separated, same count;
 - ``up``: align: the world's up axis (``+x``, ``-y``, ...; default: estimated from the cameras,
   which are taken to be mounted upright with little roll);
-- ``floor``: align: the floor's height along up in the input's world (mm), or a text / ``.npy``
-  file of 3D floor points (x y z per row, mm); default: the input's origin is on the floor.
+- ``floor``: align: the floor's height along up in the input's world (mm), a text / ``.npy``
+  file of 3D floor points (x y z per row, mm), or ``auto``: one ankle height below the ankles of
+  the people a checkpoint (``ckpt=``, e.g. ``packaged``) finds in the footage ``input=`` (frames
+  ``frames=``, default ``0:40:4``; :mod:`mvgformer.tasks.floor`); default: the input's origin is
+  on the floor.
 
 ``align`` writes the calibration in a z-up world with the floor at z = 0, turning the world by
 the smallest rotation that takes up to +z (the yaw is kept) (:mod:`mvgformer.geometry.alignment`).
@@ -63,6 +66,9 @@ KEYS = {
         "rename",
         "up",
         "floor",
+        "ckpt",
+        "input",
+        "frames",
     },
 }
 
@@ -168,9 +174,18 @@ def run(argv: Sequence[str]) -> str:
             up = parse_up(args["up"]) if "up" in args else None
         except ValueError as exc:
             raise UsageError(str(exc)) from None
-        cameras, alignment = align_cameras(cameras, up, floor_argument(args.get("floor")))
+        if args.get("floor") == "auto":
+            from .floor import estimate_floor
+
+            if "ckpt" not in args or "input" not in args:
+                raise UsageError("align: floor=auto needs ckpt=CHECKPOINT and input=FOOTAGE")
+            floor, ankles = estimate_floor(cameras, args["ckpt"], args["input"], up, args.get("frames", "0:40:4"))
+            note_floor = f", from {ankles} ankles"
+        else:
+            floor, note_floor = floor_argument(args.get("floor")), ""
+        cameras, alignment = align_cameras(cameras, up, floor)
         turned = math.degrees(math.acos(float(np.clip((np.trace(alignment.Q) - 1) / 2, -1, 1))))
-        note = f" (world turned by {turned:.1f} deg, floor moved by {alignment.d[2]:+.1f} mm)"
+        note = f" (world turned by {turned:.1f} deg, floor moved by {alignment.d[2]:+.1f} mm{note_floor})"
     written = write_calibration(cameras, args["out"], fmt, args.get("out_units"))
     return f"wrote {len(cameras)} cameras as {fmt} to {written}{note}"
 
@@ -183,7 +198,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except UsageError as exc:
         print(f"mvgformer-calib: {exc}", file=sys.stderr)
         return 2
-    except (CalibrationError, CameraError, OSError) as exc:
+    except (CalibrationError, CameraError, OSError, ValueError, RuntimeError) as exc:  # incl. footage, floor
         print(f"mvgformer-calib: {exc}", file=sys.stderr)
         return 2
     return 0

@@ -1,0 +1,88 @@
+"""The floor of a calibration's world from the people in its footage (``floor=auto``).
+
+A calibration from the wild rarely says where the floor is. With the world turned z-up
+(:mod:`mvgformer.geometry.alignment`), a first pass of a checkpoint over some frames finds the
+people, and the floor lies one ankle height below their ankles:
+
+1. a provisional floor 1 m below the point closest to all optical axes (cameras look at people,
+   whose middle is about 1 m up);
+2. ``mvgformer-predict`` on ``frames`` of the footage through the provisionally aligned cameras;
+3. floor = provisional floor + median height of the detected ankles - :data:`ANKLE_HEIGHT`;
+   repeated once from that floor (the capture space then sits where the people are).
+"""
+
+from __future__ import annotations
+
+import logging
+import tempfile
+from pathlib import Path
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from ..geometry import Camera, write_calibration
+from ..geometry.alignment import estimate_up, snap_to_axis, world_alignment
+from ..geometry.calibration import axes_meeting_point
+from ..geometry.joints import PANOPTIC15
+
+log = logging.getLogger(__name__)
+
+ANKLE_HEIGHT = 70.0  # mm: the median ankle height of the synthetic engine's people (measured, 71 mm)
+ANKLES = (PANOPTIC15.joints.index("l_ankle"), PANOPTIC15.joints.index("r_ankle"))
+
+
+class FloorError(ValueError):
+    """The footage gave no people to find the floor from."""
+
+
+def _ankle_heights(cameras: Sequence[Camera], ckpt: str, footage: str, frames: str, work: Path) -> np.ndarray:
+    """Heights (z) of the detected ankles in the world of ``cameras`` (mm)."""
+    from .predict import predict
+
+    calibration = write_calibration(list(cameras), work / "calibration.toml", "anipose")
+    cfg = OmegaConf.create(
+        {
+            "ckpt": ckpt,
+            "input": footage,
+            "calibration": str(calibration),
+            "calibration_format": "anipose",
+            "frames": frames,
+            "space": "auto",
+            "progress_bar": False,
+            "postprocess": {"score_threshold": None},
+        }
+    )
+    out = work / "pass"
+    out.mkdir(parents=True, exist_ok=True)
+    predict(cfg, out)
+    result = np.load(out / "poses.npz")
+    people = result["poses"][result["valid"]]  # (N, J, 4)
+    return people[:, list(ANKLES), 2].ravel()
+
+
+def estimate_floor(
+    cameras: Sequence[Camera],
+    ckpt: str,
+    footage: str,
+    up: Optional[np.ndarray] = None,
+    frames: str = "0:40:4",
+    passes: int = 2,
+) -> Tuple[float, int]:
+    """(floor height along up in the cameras' own world, mm; ankles it was measured from)."""
+    up = snap_to_axis(estimate_up(cameras)) if up is None else np.asarray(up, float) / np.linalg.norm(up)
+    floor = float(axes_meeting_point(cameras) @ up) - 1000.0
+    count = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(int(passes)):
+            alignment = world_alignment(cameras, up, floor)
+            aligned = [alignment.camera(c) for c in cameras]
+            heights = _ankle_heights(aligned, ckpt, footage, frames, Path(tmp) / f"pass{k}")
+            if len(heights) == 0:
+                raise FloorError(
+                    f"floor=auto: {ckpt} found nobody in frames {frames} of {footage}; give floor=HEIGHT or frames="
+                )
+            floor += float(np.median(heights)) - ANKLE_HEIGHT
+            count = len(heights)
+            log.info("floor=auto pass %d: %d ankles, floor at %.1f mm along up", k + 1, count, floor)
+    return floor, count
