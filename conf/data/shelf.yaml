@@ -22,6 +22,9 @@ train:
   cameras: shelf
   drop_empty: true
 
+# No val_sets: validation (best-checkpoint selection) runs on the evaluation frames, the published
+# protocol, which selects on the test sequences (train.log says so); data.val_sets.<set>={...}
+# gives validation frames of its own (e.g. other sequences).
 eval_sets:
   shelf:
     _target_: mvgformer.data.ShelfDataset

@@ -4,6 +4,8 @@
 #   train      one dataset config (_target_ + arguments); null for evaluation only
 #   eval_sets  name -> dataset config; each is its own val/test dataloader, in this order, and its
 #              name prefixes the metrics (val/<name>/ap25)
+#   val_sets   name -> overrides of an eval set for validation (another seed), so model selection
+#              never sees the test frames; a set left out validates on its test frames
 #   shared     arguments given to every dataset above whose class takes them and whose config
 #              does not set them (e.g. input_size, root)
 # Camera arrangements are referred to by name: `cameras: CMU0` is resolved through
@@ -32,6 +34,11 @@ eval_sets:
     num_frames: 100
     seed: 1000              # frames unseen in training
     scene: {max_people: 5}
+
+# validation (best-checkpoint selection, sweep objectives) on other frames of the same sets: seed
+# 2000, never the test frames of seed 1000 (a set left out here would validate on its test frames)
+val_sets:
+  CMU0: {seed: 2000}
 
 batch_size: 1
 eval_batch_size: 1

@@ -5,7 +5,7 @@
 # generalization suite, the example user rig and a rig of your own are unseen. Each sample
 # carries its capture space (space_center / space_size) and the query grid fills it.
 #
-#   mvgformer-train data=synthetic_anyrig                  validate on 50 frames of unseen random rigs
+#   mvgformer-train data=synthetic_anyrig                  validate / test on 50 frames of unseen random rigs
 #   mvgformer-train experiment=anyrig                      the recipe of the packaged MVGFormer
 #
 # Views per frame vary: the DataModule groups frames by count (one count per global batch,
@@ -26,7 +26,7 @@ train:
   scene: {max_people: 5}
 
 eval_sets:
-  anyrig:                   # validation: random rigs of another seed (none of the suite's cameras)
+  anyrig:                   # test: random rigs of another seed (none of the suite's cameras)
     _target_: mvgformer.data.AnyRigDataset
     num_frames: 50
     seed: 1
@@ -34,6 +34,9 @@ eval_sets:
     space_range: [3000.0, 12000.0]
     origin_range: 5000.0
     scene: {max_people: 5}
+
+val_sets:                   # validation (model selection): random rigs of a third seed
+  anyrig: {seed: 2}
 
 batch_size: 1
 eval_batch_size: 1

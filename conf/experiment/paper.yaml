@@ -15,7 +15,8 @@ defaults:
   - override /trainer: gpu
   - override /pretrain: scratch   # ResNet-50: pretrain.weights=FILE, or a heatmap pre-training
 
-monitor_metric: ap25         # the published checkpoint selection (val AP25, max)
+monitor_metric: ap25         # the published checkpoint selection (val AP25, max; on real data on the test
+                             # sequences, as published: conf/data/panoptic.yaml has no val_sets)
 data:
   shared:
     input_size: [960, 512]

@@ -19,6 +19,12 @@ data:
     CMU3: {_target_: mvgformer.data.SyntheticMultiViewDataset, rig: panoptic, cameras: CMU3, num_frames: 100, seed: 1000, scene: {max_people: 5}}
     CMU4: {_target_: mvgformer.data.SyntheticMultiViewDataset, rig: panoptic, cameras: CMU4, num_frames: 100, seed: 1000, scene: {max_people: 5}}
 
+  val_sets:                # each job selects on other frames of its own arrangement, never the test frames
+    CMU1: {seed: 2000}
+    CMU2: {seed: 2000}
+    CMU3: {seed: 2000}
+    CMU4: {seed: 2000}
+
 hydra:
   mode: MULTIRUN
   sweeper:

@@ -243,3 +243,51 @@ def test_the_paths_land_in_the_repository_outputs(tmp_path):
 
     register = compose_cfg("train", [], tmp_path / "run")
     assert Path(register.paths.root_dir) == repo_root()
+
+
+def _frame_identities(dataset):
+    """Synthetic frames as (kind, seed, index): a frame is determined by its dataset seed and index."""
+    return {(type(dataset).__name__, int(dataset.seed), i) for i in range(len(dataset))}
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        [],
+        ["experiment=cpu_long"],
+        ["experiment=cpu_sweep"],
+        ["experiment=anyrig"],
+        ["experiment=paper"],
+        ["debug=tiny"],
+        ["data.train.cameras=CMU2", "+sweep_job=arrangement"],
+    ],
+    ids=lambda o: " ".join(o) or "main job",
+)
+def test_synthetic_validation_and_test_frames_are_disjoint(overrides, tmp_path):
+    from hydra.utils import instantiate
+
+    if "+sweep_job=arrangement" in overrides:  # one job of sweep=arrangement, composed as the sweeper does
+        cfg = compose_cfg("train", ["sweep=arrangement", "data.train.cameras=CMU2"], tmp_path / "run")
+    else:
+        cfg = compose_cfg("train", overrides, tmp_path / "run")
+    dm = instantiate(cfg.data)
+    assert dm.validated_on_test == []
+    assert cfg.val_set in dm.eval_set_names
+    dm.setup("fit")
+    train = _frame_identities(dm.train_set)
+    assert [loader.dataset for loader in dm.val_dataloader()] == [dm.val_datasets[n] for n in dm.eval_set_names]
+    assert [loader.dataset for loader in dm.test_dataloader()] == [dm.eval_datasets[n] for n in dm.eval_set_names]
+    for name in dm.eval_set_names:
+        val, test = _frame_identities(dm.val_datasets[name]), _frame_identities(dm.eval_datasets[name])
+        assert val and test and not (val & test), name
+        assert not (train & test) and not (train & val), name
+
+
+def test_real_data_validates_on_its_test_frames_and_says_so(tmp_path):
+    from hydra.utils import instantiate
+
+    cfg = compose_cfg("train", ["data=panoptic", "data.shared.root=/nowhere"], tmp_path / "run")
+    dm = instantiate(cfg.data)
+    assert dm.validated_on_test == ["CMU0"]
+    with pytest.raises(Exception, match=r"val_sets: \['CMU9'\] are not evaluation sets"):
+        instantiate(cfg.data, val_sets={"CMU9": {"seed": 1}})

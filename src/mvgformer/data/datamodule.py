@@ -15,6 +15,12 @@ module is cheap and only the sets a stage needs are read. Before a config is ins
 Evaluation sets keep their config order: ``val_dataloader()`` / ``test_dataloader()`` return one
 DataLoader per set in that order, and :attr:`eval_set_names` gives the names (the metric
 prefixes ``val/<name>/ap25``). Batches are collated with person padding (:mod:`.collate`).
+
+**Validation apart from test.** ``val_sets`` maps an evaluation set's name to overrides of its
+config for validation (``{CMU0: {seed: 2000}}``: the same rig and arrangement, other frames), so
+model selection never sees the test frames. A set without an entry validates on its test
+frames: the published protocol of the real datasets, which select on the test sequences; the
+module logs which sets do (:attr:`validated_on_test`).
 """
 
 from __future__ import annotations
@@ -98,6 +104,9 @@ class MultiViewDataModule(L.LightningDataModule):
         skip_missing: passed to every dataset that takes it (readers: skip frames with missing images).
         shared: arguments passed to every dataset that takes them and does not set them.
         max_people: pad persons to this fixed number (None: the largest in each batch).
+        val_sets: name -> overrides of that evaluation set's config for validation (another
+            seed); names not in ``eval_sets`` are an error; sets left out validate on their test
+            frames.
         shuffle: shuffle the training set (not a set whose view count varies per frame, which
             is served in order in blocks of one count per global batch). pin_memory: None pins when CUDA is available.
         drop_last: drop the last incomplete training batch.
@@ -113,6 +122,7 @@ class MultiViewDataModule(L.LightningDataModule):
         skip_missing: bool = False,
         shared: Optional[Mapping[str, Any]] = None,
         max_people: Optional[int] = None,
+        val_sets: Optional[Mapping[str, Mapping[str, Any]]] = None,
         shuffle: bool = True,
         pin_memory: Optional[bool] = None,
         drop_last: bool = False,
@@ -135,8 +145,15 @@ class MultiViewDataModule(L.LightningDataModule):
         self.max_people = None if max_people is None else int(max_people)
         self.shuffle, self.drop_last = bool(shuffle), bool(drop_last)
         self.pin_memory = torch.cuda.is_available() if pin_memory is None else bool(pin_memory)
+        self.val_overrides: Dict[str, Dict[str, Any]] = {
+            str(k): dict(_plain(v) or {}) for k, v in (val_sets or {}).items()
+        }
+        unknown = sorted(set(self.val_overrides) - set(self.eval_specs))
+        if unknown:
+            raise ValueError(f"val_sets: {unknown} are not evaluation sets (eval_sets: {sorted(self.eval_specs)})")
         self.train_set: Optional[Dataset] = None
         self.eval_datasets: Dict[str, Dataset] = {}
+        self.val_datasets: Dict[str, Dataset] = {}
 
     @property
     def eval_set_names(self) -> List[str]:
@@ -147,10 +164,28 @@ class MultiViewDataModule(L.LightningDataModule):
         """Build the datasets a stage needs (once)."""
         if stage in (None, "fit") and self.train_set is None and self.train_spec is not None:
             self.train_set = build_dataset(self.train_spec, self.shared, "data.train")
-        if stage in (None, "fit", "validate", "test", "predict"):
+        if stage in (None, "fit", "validate"):
             for name, spec in self.eval_specs.items():
-                if name not in self.eval_datasets:
-                    self.eval_datasets[name] = build_dataset(spec, self.shared, f"data.eval_sets.{name}")
+                if name in self.val_datasets:
+                    continue
+                if name in self.val_overrides:
+                    merged = {**dict(_plain(spec)), **self.val_overrides[name]}
+                    self.val_datasets[name] = build_dataset(merged, self.shared, f"data.val_sets.{name}")
+                else:
+                    self.val_datasets[name] = self._eval_dataset(name)
+        if stage in (None, "fit", "validate", "test", "predict"):
+            for name in self.eval_specs:
+                self._eval_dataset(name)
+
+    def _eval_dataset(self, name: str) -> Dataset:
+        if name not in self.eval_datasets:
+            self.eval_datasets[name] = build_dataset(self.eval_specs[name], self.shared, f"data.eval_sets.{name}")
+        return self.eval_datasets[name]
+
+    @property
+    def validated_on_test(self) -> List[str]:
+        """The evaluation sets whose validation uses their test frames (no ``val_sets`` entry)."""
+        return [n for n in self.eval_specs if n not in self.val_overrides]
 
     def _loader(self, dataset: Dataset, batch_size: int, shuffle: bool, drop_last: bool = False) -> DataLoader:
         return DataLoader(
@@ -185,7 +220,10 @@ class MultiViewDataModule(L.LightningDataModule):
         return [self._loader(self.eval_datasets[n], self.eval_batch_size, False) for n in self.eval_set_names]
 
     def val_dataloader(self) -> List[DataLoader]:
-        return self.eval_dataloaders()
+        """One DataLoader per evaluation set, in order, over its validation frames."""
+        if len(self.val_datasets) < len(self.eval_specs):
+            self.setup("validate")
+        return [self._loader(self.val_datasets[n], self.eval_batch_size, False) for n in self.eval_set_names]
 
     def test_dataloader(self) -> List[DataLoader]:
         return self.eval_dataloaders()

@@ -70,6 +70,13 @@ def train(cfg: DictConfig) -> Tuple[Dict[str, Any], Dict[str, Any]]:
     L.seed_everything(int(cfg.seed), workers=True)
     datamodule = instantiate(cfg.data)
     names = datamodule.eval_set_names
+    on_test = getattr(datamodule, "validated_on_test", [])
+    if on_test and cfg.get("train", True):
+        log.info(
+            "validation (model selection) on the test frames of %s: the published protocol of real data; "
+            "data.val_sets.<set>={seed: N} validates on other frames",
+            ", ".join(on_test),
+        )
     if cfg.val_set not in names:
         raise ValueError(
             f"val_set='{cfg.val_set}' is not an evaluation set of the data config; sets: {names} "
