@@ -50,14 +50,36 @@ def formula_images(seed: int, B: int, V: int) -> np.ndarray:
     return out
 
 
+IMAGE_TOLERANCE = 0.05  # grey levels: per-image mean / std of a rebuild on another CPU
+
+
+def check_images(u8: np.ndarray, expected: dict) -> None:
+    """The rebuilt images are the fixture's: the same bytes (sha256), or, where OpenCV's bicubic
+    resize rounds differently on another CPU (a few pixels one grey level off), per-image means
+    and standard deviations within 0.05 grey levels of the originals (image_stats.json, measured
+    where the bytes match); the tests then compare the outputs with their own tolerances."""
+    B, V = u8.shape[:2]
+    sha = [[hashlib.sha256(u8[b, v].tobytes()).hexdigest() for v in range(V)] for b in range(B)]
+    if sha == expected["image_sha256"]:
+        return
+    stats = json.loads((FIXTURE / "image_stats.json").read_text())
+    for b in range(B):
+        for v in range(V):
+            image = u8[b, v].astype(np.float64)
+            mean, std = image.mean(), image.std()
+            if abs(mean - stats["mean"][b][v]) > IMAGE_TOLERANCE or abs(std - stats["std"][b][v]) > IMAGE_TOLERANCE:
+                raise SystemExit(
+                    f"the rebuilt image ({b}, {v}) differs from the fixture's: mean {mean:.4f} vs "
+                    f"{stats['mean'][b][v]:.4f}, std {std:.4f} vs {stats['std'][b][v]:.4f} (grey levels)"
+                )
+
+
 def fixture_batch(folder: Path, expected: dict) -> dict:
     """The fixture's inputs in this project's batch contract."""
     cams = json.loads((folder / "cameras.json").read_text())
     B, V = int(expected["batch"]), int(expected["num_views"])
     u8 = formula_images(int(expected["image_seed"]), B, V)
-    sha = [[hashlib.sha256(u8[b, v].tobytes()).hexdigest() for v in range(V)] for b in range(B)]
-    if sha != expected["image_sha256"]:
-        raise SystemExit("the rebuilt images differ from the fixture's (sha256)")
+    check_images(u8, expected)
     x = torch.from_numpy(u8).permute(0, 1, 4, 2, 3).float() / 255.0  # (B, V, 3, 512, 960)
     x = (x - torch.tensor(MEAN).view(1, 1, 3, 1, 1)) / torch.tensor(STD).view(1, 1, 3, 1, 1)
     views = cams["views"]

@@ -71,3 +71,21 @@ def test_the_final_scores_and_candidates_equal_the_official_ones(run):
     assert int((last.active != expected["val_valid"]).sum()) <= 4
     both = last.active & expected["val_valid"]
     assert float((last.scores - expected["val_score"]).abs()[both].median()) < 1e-4
+
+
+def test_rebuilt_images_one_grey_level_off_in_places_are_accepted_and_others_refused():
+    """Another CPU's bicubic resize may round a few pixels differently: within the stated
+    tolerance of the stored per-image statistics that is accepted, a different image is not."""
+    import numpy as np
+
+    from .official_fixture import FIXTURE, check_images, formula_images
+
+    expected = torch.load(FIXTURE / "expected.pt", weights_only=True)
+    B, V = int(expected["batch"]), int(expected["num_views"])
+    u8 = formula_images(int(expected["image_seed"]), B, V)
+    check_images(u8, expected)  # this machine: the same bytes
+    nudged = u8.copy()
+    nudged[0, 0, ::97, ::89, 0] = np.clip(nudged[0, 0, ::97, ::89, 0].astype(int) + 1, 0, 255).astype(np.uint8)
+    check_images(nudged, expected)
+    with pytest.raises(SystemExit, match=r"the rebuilt image \(0, 0\) differs"):
+        check_images(formula_images(int(expected["image_seed"]) + 1, B, V), expected)  # other images

@@ -291,3 +291,37 @@ def test_real_data_validates_on_its_test_frames_and_says_so(tmp_path):
     assert dm.validated_on_test == ["CMU0"]
     with pytest.raises(Exception, match=r"val_sets: \['CMU9'\] are not evaluation sets"):
         instantiate(cfg.data, val_sets={"CMU9": {"seed": 1}})
+
+
+def test_the_lightning_trainer_config_file_equals_the_trainer_signature():
+    import yaml
+
+    from mvgformer.tasks.config_tools import lightning_config_text, lightning_trainer_defaults
+
+    text = (conf_dir() / "trainer" / "lightning.yaml").read_text()
+    assert yaml.safe_load(text) == lightning_trainer_defaults()
+    assert text == lightning_config_text()  # regenerate: python -m mvgformer.tasks.lightning_config
+
+
+def test_the_configs_compose_with_hydras_plain_api_and_no_import(tmp_path):
+    """A notebook's way: initialize_config_dir + compose, in a fresh interpreter that never
+    imports mvgformer; then the mvgformer.* interpolations resolve after `import mvgformer`."""
+    import subprocess
+    import sys
+
+    code = f"""
+import sys
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+with initialize_config_dir({str(conf_dir())!r}, version_base="1.3"):
+    cfgs = {{name: compose(name, overrides=["ckpt=x", "input=x", "calibration=x"] if name == "predict"
+             else (["ckpt=x"] if name in ("eval", "suite") else [])) for name in ("train", "eval", "suite", "predict")}}
+assert "mvgformer" not in sys.modules, "composing imported mvgformer"
+assert cfgs["train"].trainer.max_epochs == 1 and cfgs["train"].trainer.accumulate_grad_batches == 1
+import mvgformer
+assert cfgs["train"].monitor_mode == "min" and cfgs["train"].model.net.num_queries == 64
+assert OmegaConf.to_container(cfgs["eval"].suite, resolve=True)["name"] == "in_domain"
+print("OK")
+"""
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert result.returncode == 0 and "OK" in result.stdout, result.stderr[-3000:]

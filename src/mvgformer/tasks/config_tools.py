@@ -72,13 +72,25 @@ def lightning_trainer_defaults() -> dict:
 
 
 def register_config_store() -> None:
-    """Register the configs built in code (``trainer/lightning``) with Hydra's ConfigStore;
-    every app and the tests call it before composing."""
-    from hydra.core.config_store import ConfigStore
+    """What composing the configs needs beyond ``conf/``: the ``mvgformer.*`` resolvers (every
+    config, ``trainer/lightning`` included, is a file, so Hydra's plain compose API works with
+    no import; resolving the ``mvgformer.*`` interpolations needs ``import mvgformer``)."""
+    _register_resolvers()
 
-    store = ConfigStore.instance()
-    if "lightning.yaml" not in (store.repo.get("trainer") or {}):
-        store.store(group="trainer", name="lightning", node=lightning_trainer_defaults(), provider="mvgformer")
+
+def lightning_config_text() -> str:
+    """The text of ``conf/trainer/lightning.yaml`` for the installed Lightning."""
+    import yaml
+
+    header = (
+        "# lightning.pytorch.Trainer's own arguments with Lightning's own defaults (its signature; the\n"
+        "# object arguments logger, callbacks, plugins, profiler, model_registry are given in code), plus\n"
+        "# _target_. Every conf/trainer file extends it and states only what differs, so every Trainer\n"
+        "# argument stays overridable (trainer.fast_dev_run=true). A file, so Hydra's plain compose API\n"
+        "# finds it with no import; tests/tasks/test_configs.py keeps it equal to the installed Lightning's\n"
+        "# signature (regenerate: python -m mvgformer.tasks.lightning_config).\n"
+    )
+    return header + yaml.safe_dump(lightning_trainer_defaults(), sort_keys=False)
 
 
 def plain(node: Any) -> Any:
