@@ -10,30 +10,7 @@ defaults:
   - mvgformer_paper
   - _self_
 
-net:
-  backbone:
-    depth: 50
-    width: 64
-    deconv_channels: [256, 256, 256]
-    lateral: false
-  num_queries: 1024
-  num_layers: 4
-  d_model: 256
-  n_heads: 8
-  n_points: 8
-  ffn_dim: 1024
-  offset_scale: 1.0
-  filter_threshold: 0.1
+net:                           # everything else is model=mvgformer_paper's (the published sizes)
   query_flow: official
   triangulation: official
   projection: official
-  # the published capture space (Panoptic), for batches without one
-  space_center: [0.0, -500.0, 800.0]
-  space_size: [8000.0, 8000.0, 2000.0]
-
-postprocess:
-  score_threshold: 0.1
-  nms: true
-  dist_thr: 0.3
-  num_nearby_joints: 7
-  max_detections: 100

@@ -63,6 +63,17 @@ class LayerOutput:
     refined_count: Optional[Tensor] = None  # (B,) real entries of ``refined`` (the rest repeat entry 0)
 
 
+def _selection(keep: Tensor, pad_first: bool) -> Tuple[Tensor, Tensor]:
+    """The kept entries of each row of ``keep`` (B, N) in ascending order, padded to the largest
+    count with index 0 (``pad_first`` False) or with each row's first kept index; (idx, count)."""
+    order = torch.argsort(keep.to(torch.int8), dim=1, descending=True, stable=True)  # kept first, by index
+    count = keep.sum(1)
+    R = max(int(count.max()), 1)
+    idx = order[:, :R]
+    pad = torch.arange(R, device=idx.device)[None] >= count[:, None]
+    return torch.where(pad, idx[:, :1] if pad_first else torch.zeros_like(idx), idx), count
+
+
 def select_official(scores: Tensor, threshold: float) -> Tuple[Tensor, Tensor]:
     """The published selection: entries above ``threshold`` (a row may have none; if no row has
     any, entry 0 of row 0), padded with index 0 to the largest count (the padding is discarded).
@@ -75,12 +86,7 @@ def select_official(scores: Tensor, threshold: float) -> Tuple[Tensor, Tensor]:
     keep = scores > threshold
     if not bool(keep.any()):
         keep[0, 0] = True
-    order = torch.argsort(keep.to(torch.int8), dim=1, descending=True, stable=True)
-    count = keep.sum(1)
-    R = max(int(count.max()), 1)
-    idx = order[:, :R]
-    pad = torch.arange(R, device=idx.device)[None] >= count[:, None]
-    return torch.where(pad, torch.zeros_like(idx), idx), count
+    return _selection(keep, pad_first=False)
 
 
 def real_entries(idx: Tensor, count: Optional[Tensor]) -> Tuple[Tensor, Tensor]:
@@ -104,12 +110,7 @@ def select_above(scores: Tensor, threshold: float) -> Tuple[Tensor, Tensor]:
     """
     keep = scores > threshold
     keep[torch.arange(scores.shape[0], device=scores.device), scores.argmax(1)] = True
-    order = torch.argsort(keep.to(torch.int8), dim=1, descending=True, stable=True)  # kept first, by index
-    count = keep.sum(1)
-    R = int(count.max())
-    idx = order[:, :R]
-    pad = torch.arange(R, device=idx.device)[None] >= count[:, None]
-    return torch.where(pad, idx[:, :1], idx), count
+    return _selection(keep, pad_first=True)
 
 
 class DecoderLayer(nn.Module):

@@ -32,6 +32,8 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
 import torch
 from torch import Tensor
 
+from ..checkpoint_format import FORMAT_VERSION, KEY
+
 #: decoder-layer parts the forward uses (official suffix after ``decoder.layers.L.``)
 LAYER_PARTS = (
     "proj_attn.sampling_offsets.",
@@ -155,7 +157,7 @@ def model_config(name: str) -> Any:
     ``backbone@net.backbone`` entries, then the file itself), as Hydra composes it."""
     from omegaconf import OmegaConf
 
-    from ..tasks.locations import conf_dir
+    from ..locations import conf_dir
 
     root = conf_dir() / "model"
     cfg = OmegaConf.load(root / f"{name}.yaml")
@@ -195,3 +197,55 @@ def load_official(source: Union[PathLike, Mapping[str, Any]], net: Optional[Mapp
     state, _ = convert_state_dict(read_state_dict(source), network.state_dict())
     network.load_state_dict(state, strict=True)
     return network.eval()
+
+
+# ----------------------------------------------------------------------------- as a checkpoint
+PUBLISHED_INPUT_SIZE = [960, 512]
+PUBLISHED_SPACE = {"center": [0.0, -500.0, 800.0], "size": [8000.0, 8000.0, 2000.0]}
+
+
+def official_checkpoint(
+    source: Union[str, Path, Mapping[str, Any]], where: str = "official checkpoint"
+) -> Dict[str, Any]:
+    """A checkpoint of this project (plain dict) holding the published weights."""
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+
+    model_cfg = OmegaConf.to_container(model_config("mvgformer_official"), resolve=True)
+    net = official_net_config()
+    network = instantiate(dict(net), _convert_="all")
+    state, dropped = convert_state_dict(read_state_dict(source), network.state_dict())
+    return {
+        "state_dict": {f"net.{k}": v.detach().clone().contiguous() for k, v in state.items()},
+        "hyper_parameters": {
+            "net": net,
+            "eval_sets": [],
+            "loss": {},
+            "assignment": {},
+            "optim": {},
+            "postprocess": dict(model_cfg.get("postprocess") or {}),
+            "pcp_sets": ["shelf", "campus"],
+            "pcp_actors": 4,
+        },
+        "epoch": None,
+        "global_step": None,
+        KEY: {
+            "format_version": FORMAT_VERSION,
+            "imported_from": str(source) if isinstance(source, (str, Path)) else where,
+            "dropped_official_keys": dropped,
+            "run_config": {
+                "data": {
+                    "shared": {"input_size": list(PUBLISHED_INPUT_SIZE)},
+                    "train": {"_target_": "mvgformer.data.PanopticDataset", "space": dict(PUBLISHED_SPACE)},
+                }
+            },
+        },
+    }
+
+
+def looks_official(obj: Any) -> bool:
+    """Whether a loaded file is an official state dict (raw or wrapped, ``module.`` allowed)."""
+    state = obj.get("state_dict") if isinstance(obj, Mapping) and isinstance(obj.get("state_dict"), Mapping) else obj
+    if not isinstance(state, Mapping):
+        return False
+    return any(str(k).replace("module.", "", 1).startswith("decoder.layers.") for k in state)

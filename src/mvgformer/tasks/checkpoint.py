@@ -29,8 +29,8 @@ import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from torch import Tensor, nn
 
-FORMAT_VERSION = 1
-KEY = "mvgformer"
+from ..checkpoint_format import FORMAT_VERSION, KEY
+
 PathLike = Union[str, os.PathLike]
 
 
@@ -162,7 +162,7 @@ def load_checkpoint(path: PathLike, map_location: Any = "cpu") -> Dict[str, Any]
             f"{path}: not a readable checkpoint (corrupt or truncated file?): {type(exc).__name__}: {exc}"
         ) from None
     if isinstance(ckpt, dict) and "hyper_parameters" not in ckpt:
-        from .import_official import looks_official, official_checkpoint
+        from ..model.official import looks_official, official_checkpoint
 
         if looks_official(ckpt):  # the published MVGFormer state dict: converted on the fly
             from ..model.official import OfficialCheckpointError

@@ -12,63 +12,17 @@ converts it on the fly.
 from __future__ import annotations
 
 import sys
-from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Union
+from typing import Dict, List, Optional, Sequence
 
-from ..model.official import OfficialCheckpointError, convert_state_dict, official_net_config, read_state_dict
-from .checkpoint import FORMAT_VERSION, KEY, save_weights
-
-PUBLISHED_INPUT_SIZE = [960, 512]
-PUBLISHED_SPACE = {"center": [0.0, -500.0, 800.0], "size": [8000.0, 8000.0, 2000.0]}
-
-
-def official_checkpoint(
-    source: Union[str, Path, Mapping[str, Any]], where: str = "official checkpoint"
-) -> Dict[str, Any]:
-    """A checkpoint of this project (plain dict) holding the published weights."""
-    from hydra.utils import instantiate
-    from omegaconf import OmegaConf
-
-    from ..model.official import model_config
-
-    model_cfg = OmegaConf.to_container(model_config("mvgformer_official"), resolve=True)
-    net = official_net_config()
-    network = instantiate(dict(net), _convert_="all")
-    state, dropped = convert_state_dict(read_state_dict(source), network.state_dict())
-    return {
-        "state_dict": {f"net.{k}": v.detach().clone().contiguous() for k, v in state.items()},
-        "hyper_parameters": {
-            "net": net,
-            "eval_sets": [],
-            "loss": {},
-            "assignment": {},
-            "optim": {},
-            "postprocess": dict(model_cfg.get("postprocess") or {}),
-            "pcp_sets": ["shelf", "campus"],
-            "pcp_actors": 4,
-        },
-        "epoch": None,
-        "global_step": None,
-        KEY: {
-            "format_version": FORMAT_VERSION,
-            "imported_from": str(source) if isinstance(source, (str, Path)) else where,
-            "dropped_official_keys": dropped,
-            "run_config": {
-                "data": {
-                    "shared": {"input_size": list(PUBLISHED_INPUT_SIZE)},
-                    "train": {"_target_": "mvgformer.data.PanopticDataset", "space": dict(PUBLISHED_SPACE)},
-                }
-            },
-        },
-    }
-
-
-def looks_official(obj: Any) -> bool:
-    """Whether a loaded file is an official state dict (raw or wrapped, ``module.`` allowed)."""
-    state = obj.get("state_dict") if isinstance(obj, Mapping) and isinstance(obj.get("state_dict"), Mapping) else obj
-    if not isinstance(state, Mapping):
-        return False
-    return any(str(k).replace("module.", "", 1).startswith("decoder.layers.") for k in state)
+from ..checkpoint_format import KEY
+from ..model.official import (  # noqa: F401  (the library code; the names stay importable from here)
+    PUBLISHED_INPUT_SIZE,
+    PUBLISHED_SPACE,
+    OfficialCheckpointError,
+    looks_official,
+    official_checkpoint,
+)
+from .checkpoint import save_weights
 
 
 def parse(argv: Sequence[str]) -> Dict[str, str]:

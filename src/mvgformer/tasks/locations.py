@@ -1,9 +1,5 @@
-"""Where things are: the checkout the package runs from, its ``conf/``, and run directories.
-
-``conf/`` is found from this file's location (``<repo>/src/mvgformer/tasks/locations.py`` ->
-``<repo>/conf``), which holds for the editable install the project uses, so every app works
-from any working directory.
-"""
+"""Where things are: the checkout and its ``conf/`` (:mod:`mvgformer.locations`, re-exported
+here), and run directories."""
 
 from __future__ import annotations
 
@@ -12,15 +8,9 @@ from typing import Optional
 
 from omegaconf import DictConfig
 
+from ..locations import conf_dir, repo_root
 
-def repo_root() -> Path:
-    """The checkout the package is installed from (``pip install -e .``)."""
-    return Path(__file__).resolve().parents[3]
-
-
-def conf_dir() -> Path:
-    """The repository's ``conf/`` directory."""
-    return repo_root() / "conf"
+__all__ = ["conf_dir", "output_dir", "repo_root", "resume_run_dir"]
 
 
 def resume_run_dir(ckpt_path: Optional[str], default: str) -> str:
