@@ -33,6 +33,7 @@ TINY: List[str] = [
     "data.train.scene.max_people=2",
     "data.eval_sets.CMU0.num_frames=4",
     "data.eval_sets.CMU0.scene.max_people=5",
+    "+data.val_sets.CMU0.num_frames=8",  # validation frames of their own (seed 2000): enough to match someone
     "model.net.num_queries=16",
     "model.net.backbone.width=8",
     "model.net.backbone.deconv_channels=[16,16,16]",

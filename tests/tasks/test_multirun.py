@@ -62,7 +62,7 @@ def test_the_monitored_metric_ranks_two_jobs_whose_results_differ(tmp_path):
     logs = tmp_path / "logs"
     result = run_cli(
         "train",
-        ["-m", "model.optim.lr=1e-3,5e-2", *TINY, "trainer.max_epochs=2", f"paths.log_dir={logs}"],
+        ["-m", "model.optim.lr=1e-3,4e-3", *TINY, "trainer.max_epochs=2", f"paths.log_dir={logs}"],
         cwd=tmp_path,
         timeout=600,
     )
