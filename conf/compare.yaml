@@ -16,6 +16,7 @@ ckpts: []                   # checkpoint paths
 labels: null                # column names (default: the job's overrides, or the run directory name)
 multirun: null              # a multirun directory: adds <job>/checkpoints/best.ckpt of every job
 checkpoint_name: best.ckpt
+group_seeds: false          # merge the runs that differ only in seed: comparison_seeds.{md,csv,png}, mean +- std
 table_metrics: [ap25, ap100, map, mpjpe]
 chart_metric: ap25
 # sets of the suite whose metrics are plotted against their number of cameras

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 from types import SimpleNamespace
 
+import pytest
 from omegaconf import OmegaConf
 
 from mvgformer.tasks.summary import SweepSummary, job_dirs, summarize
@@ -109,3 +110,59 @@ def test_views_chart_plots_each_checkpoint_against_the_number_of_cameras(tmp_pat
     assert path.stat().st_size > 1000
     assert seen["a"] == ([3, 5, 7], [0.1, 0.5, 0.7])
     assert seen["b"][0] == [3, 5, 7] and seen["b"][1][:2] == [0.2, 0.3] and seen["b"][1][2] != seen["b"][1][2]  # NaN
+
+
+def test_jobs_that_differ_only_in_seed_are_aggregated(tmp_path):
+    """A three-seed, two-value sweep: mean, sample std and count per group, re-computed here
+    from the jobs' own metrics.json with numpy."""
+    import numpy as np
+
+    values = {}
+    n = 0
+    for q in (16, 32):
+        for seed in (0, 1, 2):
+            m = {
+                "objective": 100.0 - q + 3 * seed,
+                "test/CMU0/ap100": 0.01 * q + 0.05 * seed**2,
+                "test/CMU0/mpjpe": 90.0 + seed,
+            }
+            _job(tmp_path, n, ["debug=tiny", f"model.net.num_queries={q}", f"seed={seed}"], metrics=m)
+            values.setdefault(q, []).append(m)
+            n += 1
+    _job(tmp_path, n, ["debug=tiny", "model.net.num_queries=32", "seed=3"], error="RuntimeError: boom")
+    summarize(tmp_path)
+    rows = list(csv.DictReader((tmp_path / "summary.csv").open()))
+    jobs = [r for r in rows if not r["job"].startswith("group")]
+    assert len(jobs) == 7 and [r["group"] for r in jobs] == ["0", "0", "0", "1", "1", "1", "1"]
+    for g, q in enumerate((16, 32)):
+        stats = {r["status"]: r for r in rows if r["job"] == f"group {g}"}
+        assert stats["mean"]["model.net.num_queries"] == str(q) and stats["mean"]["seed"] == ""
+        for key in ("objective", "test/CMU0/ap100", "test/CMU0/mpjpe"):
+            column = np.array([m[key] for m in values[q]])
+            assert float(stats["mean"][key]) == pytest.approx(column.mean())
+            assert float(stats["std"][key]) == pytest.approx(column.std(ddof=1))
+            assert int(float(stats["n"][key])) == 3  # the failed fourth seed is not counted
+    md = (tmp_path / "summary.md").read_text()
+    assert "## Over seeds" in md and "| group | model.net.num_queries | n | objective |" in md
+
+
+def test_compare_merges_runs_that_differ_only_in_seed(tmp_path):
+    import numpy as np
+
+    from mvgformer.tasks.compare import bar_chart, group_over_seeds
+
+    checkpoints = [
+        (f"{i}: lr={lr} seed={s}", tmp_path / str(i))
+        for i, (lr, s) in enumerate([(1, 0), (1, 1), (2, 0), (2, 1), (2, 2)])
+    ]
+    results = {
+        label: {"test/CMU0/ap100": 0.1 * i, "test/CMU0/mpjpe": 80.0 + i * i} for i, (label, _) in enumerate(checkpoints)
+    }
+    means, stds, counts = group_over_seeds(results, checkpoints)
+    assert counts == {"lr=1": 2, "lr=2": 3}
+    for key, idx in (("lr=1", [0, 1]), ("lr=2", [2, 3, 4])):
+        for metric in ("test/CMU0/ap100", "test/CMU0/mpjpe"):
+            column = np.array([results[checkpoints[i][0]][metric] for i in idx])
+            assert means[key][metric] == pytest.approx(column.mean())
+            assert stds[key][metric] == pytest.approx(column.std(ddof=1))
+    assert bar_chart(means, ["CMU0"], "ap100", tmp_path / "bars.png", errors=stds).is_file()

@@ -16,8 +16,9 @@ job's overrides. Each is evaluated like ``mvgformer-eval``; the outputs are
 from __future__ import annotations
 
 import logging
+import re
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -122,10 +123,37 @@ def _finish(fig, ax, metric: str, title: str, path: Path) -> Path:
     return path
 
 
+def group_over_seeds(
+    results: Mapping[str, Mapping[str, float]], checkpoints: Sequence[Tuple[str, Path]]
+) -> Tuple[Dict[str, Dict[str, float]], Dict[str, Dict[str, float]], Dict[str, int]]:
+    """The checkpoints whose runs differ only in ``seed``, merged: (mean, sample std, count)
+    per group label (the label without its job number and ``seed=``)."""
+    from .summary import aggregate
+
+    members: Dict[str, List[str]] = {}
+    for label, _ in checkpoints:
+        key = re.sub(r"\s*\bseed=\S+", "", re.sub(r"^\d+: ", "", label)).strip() or "all"
+        members.setdefault(key, []).append(label)
+    means: Dict[str, Dict[str, float]] = {}
+    stds: Dict[str, Dict[str, float]] = {}
+    for key, labels in members.items():
+        names = sorted({k for l in labels for k in results[l]})
+        stats = {k: aggregate([results[l].get(k) for l in labels]) for k in names}
+        means[key] = {k: v[0] for k, v in stats.items()}
+        stds[key] = {k: v[1] for k, v in stats.items()}
+    return means, stds, {k: len(v) for k, v in members.items()}
+
+
 def bar_chart(
-    results: Mapping[str, Mapping[str, float]], sets: Sequence[str], metric: str, path: Path, title: str = ""
+    results: Mapping[str, Mapping[str, float]],
+    sets: Sequence[str],
+    metric: str,
+    path: Path,
+    title: str = "",
+    errors: Optional[Mapping[str, Mapping[str, float]]] = None,
 ) -> Path:
-    """Grouped bars: one group per set, one bar per checkpoint."""
+    """Grouped bars: one group per set, one bar per checkpoint (error bars: ``errors``, e.g.
+    the standard deviation over seeds)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -139,7 +167,18 @@ def bar_chart(
     for i, label in enumerate(labels):
         values = [results[label].get(f"test/{s}/{metric}") for s in sets]
         values = [np.nan if v is None else v for v in values]
-        bars = ax.bar(x + (i - (len(labels) - 1) / 2) * width, values, width, label=label[:40])
+        yerr = None
+        if errors is not None:
+            yerr = [errors.get(label, {}).get(f"test/{s}/{metric}") for s in sets]
+            yerr = [0.0 if e is None else e for e in yerr]
+        bars = ax.bar(
+            x + (i - (len(labels) - 1) / 2) * width,
+            values,
+            width,
+            label=label[:40],
+            yerr=yerr,
+            capsize=3 if yerr else 0,
+        )
         ax.bar_label(bars, fmt="%.2f", fontsize=6)
     ax.set_xticks(x)
     ax.set_xticklabels(sets, rotation=30 if len(sets) > 4 else 0, ha="right" if len(sets) > 4 else "center")
@@ -204,6 +243,26 @@ def run(cfg: DictConfig) -> Dict[str, float]:
         pairs = [(name, v) for name, v in pairs if v is not None]
         for metric in (plain(cfg.get("views_chart_metrics")) or [str(cfg.chart_metric)]) if pairs else []:
             views_chart(results, pairs, str(metric), out / f"comparison_views_{metric}.png")
+    if cfg.get("group_seeds"):  # the runs that differ only in seed: mean +- std, error bars
+        means, stds, counts = group_over_seeds(results, checkpoints)
+        g_header = ["set", "metric"] + [f"{k} (n={counts[k]})" for k in means]
+        g_rows = [
+            [s, m]
+            + [
+                None
+                if means[k].get(f"test/{s}/{m}") is None
+                else f"{means[k][f'test/{s}/{m}']:.4g}"
+                + ("" if stds[k].get(f"test/{s}/{m}") is None else f" +- {stds[k][f'test/{s}/{m}']:.2g}")
+                for k in means
+            ]
+            for s in sets
+            for m in metrics
+        ]
+        write_csv(out / "comparison_seeds.csv", g_header, g_rows)
+        seeds_text = f"# Over seeds: mean +- sample std (n - 1)\n\n{markdown_table(g_header, g_rows)}\n"
+        (out / "comparison_seeds.md").write_text(seeds_text)
+        bar_chart(means, sets, str(cfg.chart_metric), out / "comparison_seeds.png", errors=stds)
+        text += "\n" + seeds_text
     flat = {f"{label}/{k}": v for label, m in results.items() for k, v in m.items()}
     write_json(out / "metrics.json", flat)
     echo(text)

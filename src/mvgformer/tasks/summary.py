@@ -2,7 +2,10 @@
 
 One row per job of the sweep directory: its number, status (``ok`` / ``failed`` / ``no
 metrics``), one column per override, the objective (the value returned to the sweeper) and
-the metrics of its ``metrics.json``. The tables are rebuilt from the job directories after every
+the metrics of its ``metrics.json``. When jobs differ in ``seed``, the jobs that differ only in
+``seed`` form a group: ``summary.csv`` gives each job its ``group`` and adds three rows per
+group (``mean``, ``std`` (sample standard deviation, n - 1), ``n``) over its ``ok`` jobs, and
+``summary.md`` adds a table of mean +- std per group. The tables are rebuilt from the job directories after every
 job (so a sweep that dies still leaves a summary) and at the end of the multirun; building
 them from the directories also covers launchers that run jobs in other processes (submitit).
 
@@ -20,7 +23,7 @@ import logging
 import math
 import traceback
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
@@ -87,6 +90,37 @@ def read_job(job_dir: Path) -> Dict[str, Any]:
     }
 
 
+SEED_KEY = "seed"
+
+
+def seed_groups(rows: Sequence[Dict[str, Any]], keys: Sequence[str]) -> List[List[int]]:
+    """Indices of the rows that differ only in ``seed``, in order of first appearance."""
+    groups: Dict[tuple, List[int]] = {}
+    for i, r in enumerate(rows):
+        key = tuple(r["overrides"].get(k, "") for k in keys if k != SEED_KEY)
+        groups.setdefault(key, []).append(i)
+    return list(groups.values())
+
+
+def aggregate(values: Sequence[Optional[float]]) -> Tuple[Optional[float], Optional[float], int]:
+    """(mean, sample standard deviation (n - 1; None below 2), n) of the finite values."""
+    finite = [float(v) for v in values if v is not None and math.isfinite(float(v))]
+    n = len(finite)
+    if n == 0:
+        return None, None, 0
+    mean = sum(finite) / n
+    std = math.sqrt(sum((v - mean) ** 2 for v in finite) / (n - 1)) if n > 1 else None
+    return mean, std, n
+
+
+def _group_stats(rows, members, metric_keys):
+    ok = [rows[i] for i in members if rows[i]["status"] == "ok"]
+    stats = {"objective": aggregate([r["objective"] for r in ok])}
+    for k in metric_keys:
+        stats[k] = aggregate([_float(r["metrics"].get(k)) for r in ok])
+    return stats
+
+
 def summarize(
     sweep_dir: Path, md_metrics: Sequence[str] = ("ap25", "ap100", "map", "mpjpe"), name: str = "summary"
 ) -> Optional[Path]:
@@ -99,15 +133,30 @@ def summarize(
     for r in rows:
         keys += [k for k in r["overrides"] if k not in keys]
     metric_keys = sorted({k for r in rows for k in r["metrics"]})
-    header = ["job", "status"] + keys + ["objective"] + metric_keys + ["error"]
+    seeded = len({r["overrides"].get(SEED_KEY, "") for r in rows}) > 1
+    groups = seed_groups(rows, keys) if seeded else []
+    group_of = {i: g for g, members in enumerate(groups) for i in members}
+    header = ["job", "status"] + (["group"] if seeded else []) + keys + ["objective"] + metric_keys + ["error"]
     table = [
         [r["job"], r["status"]]
+        + ([group_of[i]] if seeded else [])
         + [r["overrides"].get(k, "") for k in keys]
         + [r["objective"]]
         + [r["metrics"].get(k) for k in metric_keys]
         + [r["error"] or ""]
-        for r in rows
+        for i, r in enumerate(rows)
     ]
+    for g, members in enumerate(groups):
+        stats = _group_stats(rows, members, metric_keys)
+        first = rows[members[0]]["overrides"]
+        for what, pick in (("mean", 0), ("std", 1), ("n", 2)):
+            table.append(
+                [f"group {g}", what, g]
+                + [first.get(k, "") if k != SEED_KEY else "" for k in keys]
+                + [stats["objective"][pick]]
+                + [stats[k][pick] for k in metric_keys]
+                + [""]
+            )
     write_csv(sweep_dir / f"{name}.csv", header, table)
 
     varying = [k for k in keys if len({r["overrides"].get(k, "") for r in rows}) > 1]
@@ -132,6 +181,33 @@ def summarize(
         "",
         markdown_table(md_header, md_rows),
     ]
+    if groups:
+        shown = [k for k in varying if k != SEED_KEY]
+
+        def cell(stat):
+            mean, std, _ = stat
+            if mean is None:
+                return ""
+            return f"{mean:.4g}" if std is None else f"{mean:.4g} +- {std:.2g}"
+
+        g_rows = []
+        for g, members in enumerate(groups):
+            stats = _group_stats(rows, members, metric_keys)
+            first = rows[members[0]]["overrides"]
+            g_rows.append(
+                [g]
+                + [first.get(k, "") for k in shown]
+                + [stats["objective"][2], cell(stats["objective"])]
+                + [cell(stats[k]) for k in main]
+            )
+        lines += [
+            "",
+            "## Over seeds",
+            "",
+            "The jobs that differ only in seed: mean +- sample standard deviation (n - 1) over the ok jobs.",
+            "",
+            markdown_table(["group"] + shown + ["n", "objective"] + main, g_rows),
+        ]
     (sweep_dir / f"{name}.md").write_text("\n".join(lines))
     return sweep_dir / f"{name}.csv"
 
