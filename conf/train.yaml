@@ -40,6 +40,7 @@ monitor: val/${val_set}/${monitor_metric}
 # metric (test/<set>/mpjpe) is taken from the test of the best checkpoint
 optimized_metric: ${monitor}
 sweep_name: adhoc          # names the multirun directory; set by the conf/sweep/ files
+resume: false              # a multirun: continue the latest sweep of this name (skip / resume / re-run its jobs)
 train: true
 test: true
 ckpt_path: null            # resume from a Lightning checkpoint (a RUN/checkpoints/*.ckpt resumes RUN in place)

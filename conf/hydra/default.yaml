@@ -6,7 +6,9 @@
 run:
   dir: ${mvgformer.run_dir:${oc.select:ckpt_path,null},${paths.log_dir}/${task_name}/runs/${now:%Y-%m-%d_%H-%M-%S}}
 sweep:
-  dir: ${paths.log_dir}/${task_name}/multiruns/${oc.select:sweep_name,adhoc}/${now:%Y-%m-%d_%H-%M-%S}
+  # resume=true: the latest sweep of this name (its finished jobs are skipped, interrupted ones
+  # resume from last.ckpt, failed ones run again; hydra.sweep.dir=DIR resumes DIR the same way)
+  dir: ${mvgformer.sweep_dir:${oc.select:resume,false},${paths.log_dir}/${task_name}/multiruns/${oc.select:sweep_name,adhoc},${now:%Y-%m-%d_%H-%M-%S}}
   subdir: ${hydra.job.num}
 job:
   name: ${task_name}

@@ -27,3 +27,30 @@ class FailAtStart(L.Callback):
 
     def on_train_start(self, trainer, pl_module) -> None:
         raise RuntimeError(self.message)
+
+
+class KillOnceAtStep(L.Callback):
+    """SIGKILL this process once ``global_step`` reaches ``step``, the first time only (a marker
+    file records the kill) and only where ``value == only`` (e.g. one job of a sweep)."""
+
+    def __init__(self, step: int, marker: str, value=None, only=None):
+        self.step, self.marker = int(step), str(marker)
+        self.active = only is None or str(value) == str(only)
+
+    def on_train_batch_end(self, trainer, *args, **kwargs) -> None:
+        if self.active and trainer.global_step >= self.step and not os.path.exists(self.marker):
+            open(self.marker, "w").close()
+            os.kill(os.getpid(), signal.SIGKILL)
+
+
+class FailUnlessMarked(L.Callback):
+    """Raise at the start of training while the marker file does not exist, where ``value ==
+    only`` (one job of a sweep fails until the test creates the marker)."""
+
+    def __init__(self, marker: str, value=None, only=None):
+        self.marker = str(marker)
+        self.active = only is None or str(value) == str(only)
+
+    def on_train_start(self, trainer, pl_module) -> None:
+        if self.active and not os.path.exists(self.marker):
+            raise RuntimeError("deliberate failure (until the marker exists)")

@@ -4,6 +4,7 @@ with one row per job, a failing job marked while the others run; mvgformer-compa
 from __future__ import annotations
 
 import csv
+import json
 import math
 
 import pytest
@@ -80,3 +81,51 @@ def test_the_monitored_metric_ranks_two_jobs_whose_results_differ(tmp_path):
             if r.get("val/CMU0/mpjpe")
         ]
         assert len(epochs) == 2 and objective == pytest.approx(min(epochs))  # mode min: the lower epoch
+
+
+def test_a_killed_multirun_resumes_skipping_finished_jobs_and_rerunning_failed_ones(tmp_path):
+    """Three jobs: job 0 finishes, job 1 fails, job 2 is SIGKILLed mid-run (the sweep dies).
+    The same command with resume=true: job 0 is skipped (its directory and checkpoint untouched),
+    job 1 runs again and passes, job 2 resumes from its last checkpoint and ends at the full step
+    count; the summary has every row."""
+    import torch
+
+    logs = tmp_path / "logs"
+    killed, may_pass = tmp_path / "killed", tmp_path / "may_pass"
+    command = [
+        "-m",
+        "model.net.n_points=2,3,4",
+        *TINY,
+        "trainer.max_epochs=2",  # 6 frames: 12 steps, last.ckpt every 2
+        f"paths.log_dir={logs}",
+        "+callbacks.kill._target_=tests.tasks.helpers.KillOnceAtStep",
+        "+callbacks.kill.step=9",
+        f"+callbacks.kill.marker={killed}",
+        "+callbacks.kill.value=${model.net.n_points}",
+        "+callbacks.kill.only=4",
+        "+callbacks.fail._target_=tests.tasks.helpers.FailUnlessMarked",
+        f"+callbacks.fail.marker={may_pass}",
+        "+callbacks.fail.value=${model.net.n_points}",
+        "+callbacks.fail.only=3",
+    ]
+    first = run_cli("train", command, cwd=tmp_path, timeout=900)
+    assert first.returncode == -9, first.stderr[-3000:]
+    (sweep,) = list((logs / "train" / "multiruns" / "adhoc").iterdir())
+    done, failed, interrupted = sweep / "0", sweep / "1", sweep / "2"
+    assert (done / "metrics.json").is_file() and (failed / "error.json").is_file()
+    assert not (interrupted / "metrics.json").exists()
+    step_before = torch.load(interrupted / "checkpoints" / "last.ckpt", weights_only=True)["global_step"]
+    assert 0 < step_before < 12
+    stamp = {p: p.stat().st_mtime_ns for p in (done, done / "checkpoints" / "best.ckpt", done / "metrics.json")}
+    may_pass.touch()
+
+    second = run_cli("train", [*command, "resume=true"], cwd=tmp_path, timeout=900)
+    assert second.returncode == 0, second.stderr[-3000:]
+    assert list((logs / "train" / "multiruns" / "adhoc").iterdir()) == [sweep]  # the same sweep directory
+    assert {p: p.stat().st_mtime_ns for p in stamp} == stamp  # job 0 skipped, untouched
+    assert (failed / "metrics.json").is_file() and (failed / "error.previous.json").is_file()
+    assert not (failed / "error.json").exists()
+    assert "resuming from" in (interrupted / "train.log").read_text()
+    assert json.loads((interrupted / "metrics.json").read_text())["train/global_step"] == 12
+    rows = list(csv.DictReader((sweep / "summary.csv").open()))
+    assert [r["job"] for r in rows] == ["0", "1", "2"] and all(r["status"] == "ok" for r in rows)

@@ -25,6 +25,19 @@ def metric_mode(metric: str) -> str:
     return "min" if str(metric).rsplit("/", 1)[-1] in LOWER_IS_BETTER else "max"
 
 
+def sweep_dir(resume: Any, parent: str, stamp: str) -> str:
+    """The multirun directory: ``<parent>/<stamp>``, or with ``resume`` true the latest existing
+    ``<parent>/*`` (a resumed sweep continues in its own directory)."""
+    from pathlib import Path
+
+    if str(resume).lower() in ("true", "1", "yes"):
+        earlier = sorted(p for p in Path(parent).glob("*") if p.is_dir())
+        if not earlier:
+            raise ValueError(f"resume=true: no earlier sweep in {parent}")
+        return str(earlier[-1])
+    return f"{parent}/{stamp}"
+
+
 def _register_resolvers() -> None:
     if not OmegaConf.has_resolver("mvgformer.mode"):  # the ModelCheckpoint mode of a metric
         OmegaConf.register_new_resolver("mvgformer.mode", metric_mode)
@@ -34,6 +47,8 @@ def _register_resolvers() -> None:
         OmegaConf.register_new_resolver("mvgformer.root", lambda: str(repo_root()))
     if not OmegaConf.has_resolver("mvgformer.run_dir"):
         OmegaConf.register_new_resolver("mvgformer.run_dir", resume_run_dir)
+    if not OmegaConf.has_resolver("mvgformer.sweep_dir"):  # resume=true: the latest sweep of the name
+        OmegaConf.register_new_resolver("mvgformer.sweep_dir", sweep_dir)
     if not OmegaConf.has_resolver("mvgformer.panoptic_sequences"):  # the reader's published lists
         OmegaConf.register_new_resolver("mvgformer.panoptic_sequences", panoptic_sequences)
 

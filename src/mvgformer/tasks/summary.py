@@ -230,7 +230,7 @@ class SweepSummary(Callback):
             job_dir = Path(str(config.hydra.runtime.output_dir))
             status = getattr(job_return.status, "name", str(job_return.status))
             value = getattr(job_return, "_return_value", None)
-            record: Dict[str, Any] = {"status": status}
+            record: Dict[str, Any] = {"status": status, "overrides": [str(o) for o in config.hydra.overrides.task]}
             if isinstance(value, BaseException):
                 if not (job_dir / ERROR_FILE).is_file():
                     tb = "".join(traceback.format_exception(type(value), value, value.__traceback__))
