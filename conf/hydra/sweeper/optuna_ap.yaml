@@ -8,8 +8,9 @@ defaults:
   - optuna
 
 direction: ${mvgformer.direction:${monitor_mode}}
-study_name: mvgformer
-storage: null
+# the study lives in the sweep directory: a re-run with resume=true (the same directory) continues it
+study_name: ${oc.select:sweep_name,adhoc}
+storage: sqlite:///${mvgformer.mkdir:${hydra.sweep.dir}}/optuna.db
 n_trials: 20
 n_jobs: 1
 sampler:

@@ -38,6 +38,15 @@ def sweep_dir(resume: Any, parent: str, stamp: str) -> str:
     return f"{parent}/{stamp}"
 
 
+def make_dir(path: str) -> str:
+    """``path``, created (the Optuna storage file lives in the sweep directory, which the
+    sweeper opens before the launcher creates it)."""
+    from pathlib import Path
+
+    Path(str(path)).mkdir(parents=True, exist_ok=True)
+    return str(path)
+
+
 def _register_resolvers() -> None:
     if not OmegaConf.has_resolver("mvgformer.mode"):  # the ModelCheckpoint mode of a metric
         OmegaConf.register_new_resolver("mvgformer.mode", metric_mode)
@@ -49,6 +58,8 @@ def _register_resolvers() -> None:
         OmegaConf.register_new_resolver("mvgformer.run_dir", resume_run_dir)
     if not OmegaConf.has_resolver("mvgformer.sweep_dir"):  # resume=true: the latest sweep of the name
         OmegaConf.register_new_resolver("mvgformer.sweep_dir", sweep_dir)
+    if not OmegaConf.has_resolver("mvgformer.mkdir"):  # a folder that must exist before Hydra makes it
+        OmegaConf.register_new_resolver("mvgformer.mkdir", make_dir)
     if not OmegaConf.has_resolver("mvgformer.panoptic_sequences"):  # the reader's published lists
         OmegaConf.register_new_resolver("mvgformer.panoptic_sequences", panoptic_sequences)
 
