@@ -2,23 +2,26 @@
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Any, Mapping, Optional
 
 from mvgformer.data import SyntheticMultiViewDataset
 from mvgformer.tasks.eval import training_input_size, training_space
 
 
-def in_domain_frames(ckpt: Mapping[str, Any], frames: int, seed: int = 1000) -> SyntheticMultiViewDataset:
-    """``frames`` synthetic CMU0 frames (seed 1000: the main job's test frames, up to 5 people) at
-    the checkpoint's input size, in its training capture space."""
-    _, space = training_space(ckpt)
+def in_domain_frames(
+    ckpt: Mapping[str, Any], frames: int, seed: int = 1000, rig: str = "panoptic", cameras: Optional[str] = "CMU0"
+) -> SyntheticMultiViewDataset:
+    """``frames`` synthetic frames of ``rig`` / ``cameras`` (default CMU0; seed 1000: the main
+    job's test frames, up to 5 people) at the checkpoint's input size, in its training capture
+    space for its training rig, else in the rig's own (the suite's rule)."""
+    train_rig, space = training_space(ckpt)
     W, H = training_input_size(ckpt) or (320, 192)
     return SyntheticMultiViewDataset(
-        rig="panoptic",
-        cameras="CMU0",
+        rig=rig,
+        cameras=cameras,
         num_frames=frames,
         seed=seed,
         input_size=[W, H],
         scene={"max_people": 5},
-        space=space,
+        space=space if train_rig == rig else None,
     )

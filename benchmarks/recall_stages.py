@@ -2,7 +2,7 @@
 from the last decoder layer to the ranked detections, on unseen synthetic frames (seed 1000).
 
     python benchmarks/recall_stages.py outputs/study/mvgformer/checkpoints/best.ckpt [--frames 100]
-        [--filter-threshold 0.1] [--score-threshold 0.1] [--no-nms]
+        [--filter-threshold 0.1] [--score-threshold 0.1] [--no-nms] [--rig campus] [--cameras CMU1]
 
 Stages, each a share of the true persons with a pose under 100 mm (and the median error of the
 nearest pose): (1) any of the Q queries after the last layer when no query is filtered between
@@ -51,6 +51,8 @@ def main() -> None:
     ap.add_argument("--filter-threshold", type=float, default=None, help="default: the checkpoint's")
     ap.add_argument("--score-threshold", type=float, default=None, help="default: the checkpoint's")
     ap.add_argument("--no-nms", action="store_true")
+    ap.add_argument("--rig", default="panoptic", help="panoptic | shelf | campus | a calibration file")
+    ap.add_argument("--cameras", default=None, help="an arrangement (default CMU0 on panoptic, else all cameras)")
     a = ap.parse_args()
     torch.set_num_threads(1)
     ckpt = load_checkpoint(a.ckpt)
@@ -62,7 +64,8 @@ def main() -> None:
         post["score_threshold"] = a.score_threshold
     if a.no_nms:
         post["nms"] = False
-    ds = in_domain_frames(ckpt, a.frames, a.seed)
+    cameras = a.cameras or ("CMU0" if a.rig == "panoptic" else None)
+    ds = in_domain_frames(ckpt, a.frames, a.seed, a.rig, cameras)
     stages: Dict[str, List[float]] = {k: [] for k in ("all queries", "active", "above threshold", "detections")}
     ap_eval, ap_oracle, ap_pick = PoseAP(), PoseAP(), PoseAP()
     n_det, n_dup = 0, 0
