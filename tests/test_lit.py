@@ -291,3 +291,48 @@ def test_quality_targets_change_only_the_last_layers_classification_term():
     qfl = bce * np.abs(t - p) ** 2 * np.where(t > 0, 0.25, 0.75)
     num = float(batch["person_valid"].sum())
     assert q["train/loss_ce"] == pytest.approx(qfl.sum() / num, rel=1e-4)
+
+
+def test_quality_targets_in_every_layer_match_a_re_derivation_per_layer():
+    """quality_layers=all: each layer's logged classification term is the quality focal loss on
+    exp(-e / tau) of that layer's own pair errors, re-derived here in numpy from the outputs."""
+    import math
+
+    from mvgformer.model import assign
+
+    torch.manual_seed(0)
+    batch = collate_samples([_frames(1, size=(128, 64))[0]])
+    module = MVGFormerModule(
+        NET, assignment={"k": 2}, loss={"ce_target": "quality", "quality_tau": 150.0, "quality_layers": "all"}
+    )
+    module.eval()
+    logged = {}
+    module.log = lambda *a, **k: None
+    module.log_dict = lambda d, **k: logged.update({k2: float(v) for k2, v in d.items()})
+    module.training_step(batch, 0)
+    with torch.no_grad():
+        anchors = module.net.initial_anchors(batch)
+        pairs = assign(anchors, batch["poses_3d"], batch["person_valid"], "knn", 2)
+        out = module.net(batch, pairs, anchors=anchors)
+    gt = batch["poses_3d"][0].numpy()
+    num = float(batch["person_valid"].sum())
+    assert len(out.layers) >= 2
+    for i, layer in enumerate(out.layers):
+        targets = np.zeros(layer.logits.shape[1])
+        for r in range(out.pair_query.shape[1]):
+            if bool(out.pair_mask[0, r]):
+                e = np.linalg.norm(layer.pair_poses_3d[0, r].numpy() - gt[int(out.pair_person[0, r])], axis=-1).mean()
+                qi = int(out.pair_query[0, r])
+                targets[qi] = max(targets[qi], math.exp(-e / 150.0))
+        p = 1 / (1 + np.exp(-layer.logits[0].numpy()))
+        t = np.stack([np.zeros_like(targets), targets], 1)
+        bce = -(t * np.log(p) + (1 - t) * np.log(1 - p))
+        qfl = bce * np.abs(t - p) ** 2 * np.where(t > 0, 0.25, 0.75)
+        assert logged[f"train/loss_ce_layer{i}"] == pytest.approx(qfl.sum() / num, rel=1e-4), i
+
+
+def test_a_bad_quality_layers_value_names_its_group():
+    from mvgformer.options import OptionsError
+
+    with pytest.raises(OptionsError, match="model.loss.quality_layers"):
+        MVGFormerModule(NET, loss={"quality_layers": "some"})

@@ -54,6 +54,7 @@ loss:
   # main job's AP100 0.486 -> 0.635, MPJPE 92.0 -> 85.4 mm (docs/results.md). binary: published
   ce_target: quality
   quality_tau: 150.0           # mm
+  quality_layers: last         # last | all (every layer learns its own output's quality)
 
 assignment:
   method: knn                  # knn | hungarian

@@ -115,10 +115,12 @@ class MVGFormerModule(L.LightningModule):
         positives = torch.zeros(B, Q, device=anchors.device)
         for b, (q, _) in enumerate(pairs):  # per sample
             positives[b, q] = 1.0
-        # quality targets on the last layer only: its scores rank the detections, while the earlier
-        # layers' scores decide the between-layer filtering and keep the published binary targets
+        # quality targets on the last layer (quality_layers: last): its scores rank the detections,
+        # while the earlier layers' scores decide the between-layer filtering and keep the published
+        # binary targets; quality_layers: all gives every layer the quality targets
         tau = self.loss_cfg["quality_tau"] if self.loss_cfg["ce_target"] == "quality" else None
         N = len(out.layers)
+        every = self.loss_cfg.get("quality_layers", "last") == "all"
         per_layer = [
             layer_losses(
                 l,
@@ -129,7 +131,7 @@ class MVGFormerModule(L.LightningModule):
                 positives,
                 num,
                 out.pair_query,
-                tau if i == N - 1 else None,
+                tau if (i == N - 1 or every) else None,
             )
             for i, l in enumerate(out.layers)
         ]

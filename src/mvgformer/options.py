@@ -57,13 +57,16 @@ class LossOptions(_Options):
     classification target: ``binary`` (published: 1 for the assigned queries, 0 for the others,
     focal loss) or ``quality`` (in the last layer, whose scores rank the detections, an assigned
     query's target is ``exp(-e / quality_tau)``, e its output pose's MPJPE in mm, detached;
-    quality focal loss; the earlier layers keep the binary targets of the between-layer filter)."""
+    quality focal loss; the earlier layers keep the binary targets of the between-layer filter).
+    ``quality_layers``: ``last`` (that rule) or ``all`` (every layer learns the quality of its
+    own output; pair it with a ``net.filter_threshold`` on that scale, e.g. exp(-300 / tau))."""
 
     GROUP = "loss"
     weights: Dict[str, float] = field(default_factory=lambda: {"loss_3d": 5.0, "loss_2d": 5.0, "loss_ce": 2.0})
     layer_weighting: str = "none"
     ce_target: str = "binary"
     quality_tau: float = 100.0
+    quality_layers: str = "last"
 
     def check(self) -> None:
         unknown = sorted(set(self.weights) - set(LOSS_TERMS))
@@ -72,6 +75,7 @@ class LossOptions(_Options):
         self.weights = {**LossOptions().weights, **{k: float(v) for k, v in self.weights.items()}}
         _choice("loss", "layer_weighting", self.layer_weighting, ("none", "exp", "linear", "final_only"))
         _choice("loss", "ce_target", self.ce_target, ("binary", "quality"))
+        _choice("loss", "quality_layers", self.quality_layers, ("last", "all"))
         if not float(self.quality_tau) > 0:
             raise OptionsError(f"model.loss.quality_tau: expected > 0 (mm), got {self.quality_tau}")
         self.quality_tau = float(self.quality_tau)

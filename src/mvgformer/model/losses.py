@@ -141,11 +141,13 @@ def layer_losses(
 def total_loss(
     per_layer: Sequence[Dict[str, Tensor]], weights: Dict[str, float], weighting: str = "none"
 ) -> Dict[str, Tensor]:
-    """Weighted sum over layers and terms; also returns each term of the last layer."""
+    """Weighted sum over layers and terms; also returns each term of the last layer and each
+    layer's classification term (``loss_ce_layer<i>``)."""
     lw = layer_weights(len(per_layer), weighting)
     total = sum(
         w * sum(weights[k] * terms[k] for k in ("loss_3d", "loss_2d", "loss_ce")) for w, terms in zip(lw, per_layer)
     )
     out = {"loss": total}
     out.update({k: v.detach() for k, v in per_layer[-1].items()})
+    out.update({f"loss_ce_layer{i}": terms["loss_ce"].detach() for i, terms in enumerate(per_layer)})
     return out
