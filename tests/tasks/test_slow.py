@@ -71,3 +71,35 @@ def test_the_submitit_launcher_runs_a_sweep_locally(tmp_path):
     rows = list(csv.DictReader((sweep / "summary.csv").open()))
     assert [r["status"] for r in rows] == ["ok", "ok"] and all(float(r["objective"]) >= 0 for r in rows)
     assert (sweep / ".submitit").is_dir()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not _has("hydra_plugins.hydra_submitit_launcher"), reason="hydra-submitit-launcher not installed")
+def test_a_submitit_sweep_resumes_like_a_basic_one(tmp_path):
+    """submitit_local: job 1 fails on the first attempt; the same command with resume=true skips
+    job 0 (its checkpoint untouched) and runs job 1 again."""
+    logs, marker = tmp_path / "logs", tmp_path / "may_pass"
+    command = [
+        "-m",
+        "hydra/launcher=submitit_local",
+        "hydra.launcher.timeout_min=20",
+        *TINY,
+        "model.net.num_layers=1,2",
+        f"paths.log_dir={logs}",
+        "+callbacks.fail._target_=tests.tasks.helpers.FailUnlessMarked",
+        f"+callbacks.fail.marker={marker}",
+        "+callbacks.fail.value=${model.net.num_layers}",
+        "+callbacks.fail.only=2",
+    ]
+    first = run_cli("train", command, cwd=tmp_path, timeout=900)
+    assert first.returncode == 0, first.stderr[-3000:]
+    (sweep,) = (logs / "train" / "multiruns" / "adhoc").iterdir()
+    assert (sweep / "1" / "error.json").is_file()
+    best = sweep / "0" / "checkpoints" / "best.ckpt"
+    stamp = best.stat().st_mtime_ns
+    marker.touch()
+    second = run_cli("train", [*command, "resume=true"], cwd=tmp_path, timeout=900)
+    assert second.returncode == 0, second.stderr[-3000:]
+    assert best.stat().st_mtime_ns == stamp and (sweep / "1" / "metrics.json").is_file()
+    rows = list(csv.DictReader((sweep / "summary.csv").open()))
+    assert [r["status"] for r in rows] == ["ok", "ok"]
