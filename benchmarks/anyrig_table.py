@@ -17,20 +17,11 @@ import argparse
 import json
 from pathlib import Path
 
-SETS = [
-    "CMU0",
-    "CMU0ex3",
-    "CMU0ex4",
-    "CMU0ex6",
-    "CMU0ex7",
-    "CMU1",
-    "CMU2",
-    "CMU3",
-    "CMU4",
-    "shelf",
-    "campus",
-    "user_rig",
-]
+from omegaconf import OmegaConf
+
+from mvgformer.locations import conf_dir
+
+SETS = list(OmegaConf.load(conf_dir() / "suite" / "generalization.yaml").sets)  # the suite's sets, in order
 # the paper (MVGFormer, trained on CMU0): AP25, mAP (Table 1, 2) and PCP without finetuning (Table 3)
 PAPER = {
     "CMU0": "AP25 0.923, AP100 0.993, MPJPE 16.0",

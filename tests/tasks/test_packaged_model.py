@@ -10,7 +10,9 @@ import re
 import numpy as np
 import pytest
 import torch
+from omegaconf import OmegaConf
 
+from mvgformer.locations import conf_dir
 from mvgformer.tasks.checkpoint import CheckpointMismatchError, build_module, load_checkpoint
 from mvgformer.tasks.packaged import (
     packaged_metadata,
@@ -23,20 +25,7 @@ from mvgformer.tasks.packaged import (
 from .conftest import EVAL_TINY, compose_cfg, one_thread
 from .test_predict import FRAMES, SEQ, footage  # noqa: F401 (the footage fixture)
 
-SUITE_SETS = {
-    "CMU0",
-    "CMU0ex3",
-    "CMU0ex4",
-    "CMU0ex6",
-    "CMU0ex7",
-    "CMU1",
-    "CMU2",
-    "CMU3",
-    "CMU4",
-    "shelf",
-    "campus",
-    "user_rig",
-}
+SUITE_SETS = set(OmegaConf.load(conf_dir() / "suite" / "generalization.yaml").sets)  # CMU0 ... user_rig
 
 
 def test_the_packaged_file_is_small_and_loads_by_name_with_weights_only():
