@@ -235,7 +235,9 @@ def test_the_slurm_launcher_config_composes(tmp_path):
 @pytest.mark.skipif(not _has("hydra_plugins.hydra_optuna_sweeper"), reason="hydra-optuna-sweeper not installed")
 def test_the_optuna_sweeper_config_composes(tmp_path):
     cfg = compose_cfg("train", ["hydra/sweeper=optuna_ap"], tmp_path / "run")
-    assert cfg.hydra.sweeper._target_.endswith("OptunaSweeper") and cfg.hydra.sweeper.direction == "maximize"
+    # the default objective is val MPJPE: minimised (this test had been skipped, the plugin absent)
+    assert cfg.hydra.sweeper._target_.endswith("OptunaSweeper") and cfg.hydra.sweeper.direction == "minimize"
+    assert str(cfg.hydra.sweeper.storage).endswith("/optuna.db")
 
 
 def test_the_paths_land_in_the_repository_outputs(tmp_path):
