@@ -230,7 +230,10 @@ class SweepSummary(Callback):
             job_dir = Path(str(config.hydra.runtime.output_dir))
             status = getattr(job_return.status, "name", str(job_return.status))
             value = getattr(job_return, "_return_value", None)
-            record: Dict[str, Any] = {"status": status, "overrides": [str(o) for o in config.hydra.overrides.task]}
+            overrides = OmegaConf.select(config, "hydra.overrides.task", default=None)
+            record: Dict[str, Any] = {"status": status}
+            if overrides is not None:  # what a resumed sweep checks the job directory against
+                record["overrides"] = [str(o) for o in overrides]
             if isinstance(value, BaseException):
                 if not (job_dir / ERROR_FILE).is_file():
                     tb = "".join(traceback.format_exception(type(value), value, value.__traceback__))
