@@ -120,7 +120,7 @@ class MVGFormerModule(L.LightningModule):
         # binary targets; quality_layers: all gives every layer the quality targets
         tau = self.loss_cfg["quality_tau"] if self.loss_cfg["ce_target"] == "quality" else None
         N = len(out.layers)
-        every = self.loss_cfg.get("quality_layers", "last") == "all"
+        every = self.loss_cfg["quality_layers"] == "all"
         per_layer = [
             layer_losses(
                 l,

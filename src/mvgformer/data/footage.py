@@ -59,20 +59,24 @@ class ImageFolder:
         files = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith("."))
         if not files:
             raise FootageError(f"camera '{camera.name}': {folder} holds no images ({', '.join(IMAGE_SUFFIXES)})")
-        numbers = [_last_number(p.name) for p in files]
+        self._numbers = [_last_number(p.name) for p in files]
+        numbers = self._numbers
         self.numbered = all(n is not None for n in numbers) and len(set(numbers)) == len(numbers)
         self.unnumbered = next((p for p, n in zip(files, numbers) if n is None or numbers.count(n) > 1), None)
-        if match == "number" and not self.numbered:
-            raise FootageError(
-                f"camera '{camera.name}': match=number but {self.unnumbered} has no frame number of its own"
-            )
+        self.files, self.frame_ids, self.by_number = files, list(range(len(files))), False
         if match == "number":
-            order = sorted(range(len(files)), key=lambda i: numbers[i])
-            self.files = [files[i] for i in order]
-            self.frame_ids: List[int] = [int(numbers[i]) for i in order]  # type: ignore[arg-type]
-            self.by_number = True
-        else:
-            self.files, self.frame_ids, self.by_number = files, list(range(len(files))), False
+            self.order_by_number()
+
+    def order_by_number(self) -> None:
+        """Frames in the order of the numbers in the file names, ``frame_ids`` those numbers."""
+        if not self.numbered:
+            raise FootageError(
+                f"camera '{self.camera.name}': match=number but {self.unnumbered} has no frame number of its own"
+            )
+        order = sorted(range(len(self.files)), key=lambda i: self._numbers[i])
+        self.frame_ids = [int(self._numbers[i]) for i in order]  # type: ignore[arg-type]
+        self.files = [self.files[i] for i in order]
+        self.by_number = True
 
     def __len__(self) -> int:
         return len(self.files)
@@ -239,24 +243,24 @@ def open_footage(
         raise FootageError(f"offsets: unknown camera(s) {bad} (cameras: {', '.join(names)})")
     sources: List[Source] = []
     try:
-        folders = [cam for cam in cameras if entries[cam.name].is_dir()]
+        for cam in cameras:  # folders in sorted name order first; match decides below
+            path = entries[cam.name]
+            sources.append(ImageFolder(cam, path, "sorted") if path.is_dir() else VideoFile(cam, path))
+        folders = [s for s in sources if isinstance(s, ImageFolder)]
         by_number = match == "number"
         if match == "auto" and folders:
-            probe = {cam.name: ImageFolder(cam, entries[cam.name], "sorted") for cam in folders}
-            numbered = [n for n, f in probe.items() if f.numbered]
-            plain = [n for n, f in probe.items() if not f.numbered]
+            numbered = [f.camera.name for f in folders if f.numbered]
+            plain = [f for f in folders if not f.numbered]
             if numbered and plain:
                 raise FootageError(
-                    f"camera '{plain[0]}': {probe[plain[0]].unnumbered} has no frame number of its own, while the "
-                    f"files of {', '.join(numbered)} are numbered; rename or remove it, or give match=sorted "
+                    f"camera '{plain[0].camera.name}': {plain[0].unnumbered} has no frame number of its own, while "
+                    f"the files of {', '.join(numbered)} are numbered; rename or remove it, or give match=sorted "
                     "(every folder in sorted name order) or match=number"
                 )
-            by_number = bool(numbered) and len(folders) == len(cameras)
-        for cam in cameras:
-            path = entries[cam.name]
-            sources.append(
-                ImageFolder(cam, path, "number" if by_number else "sorted") if path.is_dir() else VideoFile(cam, path)
-            )
+            by_number = bool(numbered) and len(folders) == len(sources)
+        if by_number:
+            for folder in folders:
+                folder.order_by_number()
         rates = {c.name: s.fps for c, s in zip(cameras, sources) if isinstance(s, VideoFile) and s.fps > 0}
         if not mixed_fps and len({round(r, 3) for r in rates.values()}) > 1:
             raise FootageError(

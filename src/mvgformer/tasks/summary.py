@@ -146,8 +146,8 @@ def summarize(
         + [r["error"] or ""]
         for i, r in enumerate(rows)
     ]
-    for g, members in enumerate(groups):
-        stats = _group_stats(rows, members, metric_keys)
+    group_stats = [_group_stats(rows, members, metric_keys) for members in groups]  # once, for both tables
+    for g, (members, stats) in enumerate(zip(groups, group_stats)):
         first = rows[members[0]]["overrides"]
         for what, pick in (("mean", 0), ("std", 1), ("n", 2)):
             table.append(
@@ -191,8 +191,7 @@ def summarize(
             return f"{mean:.4g}" if std is None else f"{mean:.4g} +- {std:.2g}"
 
         g_rows = []
-        for g, members in enumerate(groups):
-            stats = _group_stats(rows, members, metric_keys)
+        for g, (members, stats) in enumerate(zip(groups, group_stats)):
             first = rows[members[0]]["overrides"]
             g_rows.append(
                 [g]

@@ -40,9 +40,9 @@ import numpy as np
 from torch.utils.data import Dataset
 
 from ...geometry import Rig
-from .dataset import SyntheticMultiViewDataset
+from .dataset import SyntheticMultiViewDataset, check_frame_index
 from .renderer import RenderConfig
-from .scene import SceneConfig, people_space
+from .scene import PEOPLE_MARGIN, SceneConfig, people_space
 from .viewpoints import random_camera
 
 ANYRIG_STREAM = 0xA4121  # the rng stream of the rigs (the scenes use their own seeds)
@@ -89,8 +89,8 @@ def sample_anyrig(
         reach = math.degrees(2.0 * math.atan(half_diag / float(np.linalg.norm(target - centre))))
         fov = float(np.clip(reach * rng.uniform(0.9, 1.4), 35.0, 100.0))
         cameras.append(random_camera(rng, f"{name}_{k}", centre, target, fov))
-    margin = 300.0
-    area = (cx - sx / 2 + margin, cx + sx / 2 - margin, cy - sy / 2 + margin, cy + sy / 2 - margin)
+    m = PEOPLE_MARGIN  # people stand this far inside the space, which people_space grows back
+    area = (cx - sx / 2 + m, cx + sx / 2 - m, cy - sy / 2 + m, cy + sy / 2 - m)
     space = people_space(area)
     return Rig(name, tuple(cameras), space), area
 
@@ -150,21 +150,15 @@ class AnyRigDataset(Dataset):
     def __len__(self) -> int:
         return self.num_frames
 
-    def _check_index(self, index: int) -> int:
-        index = int(index)
-        if not 0 <= index < self.num_frames:
-            raise IndexError(f"frame {index} out of range [0, {self.num_frames})")
-        return index
-
     def num_views(self, index: int) -> int:
         """Cameras of frame ``index`` (one count per block of ``views_block`` frames)."""
-        block = self._check_index(index) // max(1, self.views_block)
+        block = check_frame_index(index, self.num_frames) // max(1, self.views_block)
         rng = np.random.default_rng([self.seed, VIEWS_STREAM, block])
         return int(rng.integers(self.views_range[0], self.views_range[1] + 1))
 
     def frame(self, index: int) -> SyntheticMultiViewDataset:
         """Frame ``index``'s rig and room as a one-frame synthetic dataset."""
-        index = self._check_index(index)
+        index = check_frame_index(index, self.num_frames)
         rng = np.random.default_rng([self.seed, ANYRIG_STREAM, index])
         rig, area = sample_anyrig(
             rng, self.num_views(index), self.space_range, self.origin_range, f"anyrig{self.seed}_{index}"
@@ -182,8 +176,8 @@ class AnyRigDataset(Dataset):
         )
 
     def __getitem__(self, index: int) -> dict:
-        index = self._check_index(index)
-        frame = self.frame(index)
+        index = int(index)
+        frame = self.frame(index)  # checks the index
         sample = frame[index]  # the people of rng([room seed, index])
         sample["meta"].update(arrangement=f"random{len(frame.cameras)}")
         return sample

@@ -29,6 +29,14 @@ from .scene import Scene, SceneConfig, people_space, placement_area, resolve_rig
 NUM_JOINTS = PANOPTIC15.num_joints
 
 
+def check_frame_index(index: int, num_frames: int) -> int:
+    """``index`` as an int, or an IndexError when it is outside ``[0, num_frames)``."""
+    index = int(index)
+    if not 0 <= index < num_frames:
+        raise IndexError(f"frame {index} out of range [0, {num_frames})")
+    return index
+
+
 class SyntheticMultiViewDataset(Dataset):
     """Synthetic frames of people seen by a camera rig.
 
@@ -117,10 +125,7 @@ class SyntheticMultiViewDataset(Dataset):
         return self.num_frames
 
     def _check_index(self, index: int) -> int:
-        index = int(index)
-        if not 0 <= index < self.num_frames:
-            raise IndexError(f"frame {index} out of range [0, {self.num_frames})")
-        return index
+        return check_frame_index(index, self.num_frames)
 
     def scene(self, index: int) -> Scene:
         """The persons of frame ``index`` (no rendering)."""

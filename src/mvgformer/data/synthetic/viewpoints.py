@@ -28,7 +28,7 @@ import torch
 from torch.utils.data import Dataset
 
 from ...geometry import Camera, CaptureSpace, Rig, load_rig
-from .dataset import SyntheticMultiViewDataset
+from .dataset import SyntheticMultiViewDataset, check_frame_index
 from .renderer import RenderConfig
 from .scene import SceneConfig
 
@@ -175,9 +175,7 @@ class ViewpointMixDataset(Dataset):
         return self.num_frames
 
     def __getitem__(self, index: int) -> dict:
-        index = int(index)
-        if not 0 <= index < self.num_frames:
-            raise IndexError(f"frame {index} out of range [0, {self.num_frames})")
+        index = check_frame_index(index, self.num_frames)
         s = index % len(self.sources)
         sample = self.sources[s][index // len(self.sources)]
         sample["frame_index"] = torch.tensor(index, dtype=torch.int64)  # unique over the mix
