@@ -29,7 +29,7 @@ import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from torch import Tensor, nn
 
-from ..checkpoint_format import FORMAT_VERSION, KEY
+from ..checkpoint_format import FORMAT_VERSION, KEY, is_metric_state
 
 PathLike = Union[str, os.PathLike]
 
@@ -251,16 +251,11 @@ def build_module(
         pcp_sets=list(hp.get("pcp_sets", []) if pcp_sets is None else pcp_sets),
         pcp_actors=int(hp.get("pcp_actors", 4) if pcp_actors is None else pcp_actors),
     )
-    state = {k: v for k, v in ckpt["state_dict"].items() if not _is_metric_state(k)}
-    own = {k: v for k, v in module.state_dict().items() if not _is_metric_state(k)}
+    state = {k: v for k, v in ckpt["state_dict"].items() if not is_metric_state(k)}
+    own = {k: v for k, v in module.state_dict().items() if not is_metric_state(k)}
     check_fits(own, state, where)
     module.load_state_dict(state, strict=False)
     return module
-
-
-def _is_metric_state(key: str) -> bool:
-    """torchmetrics states (``ap.0.*``, ``pcp.0.*``) are not weights (and usually not saved)."""
-    return key.startswith(("ap.", "pcp."))
 
 
 def save_weights(path: PathLike, payload: Mapping[str, Any]) -> Path:

@@ -20,6 +20,8 @@ from typing import Any, Dict, Mapping, Union
 
 import torch
 
+from ..checkpoint_format import is_metric_state
+
 PACKAGED_NAME = "packaged"
 STORAGE_KEY = "storage_dtype"
 
@@ -71,12 +73,10 @@ def slim_checkpoint(ckpt: Mapping[str, Any], dtype: torch.dtype = torch.float16)
     Returns:
         A checkpoint dict whose ``mvgformer`` entry records ``storage_dtype``.
     """
-    from .checkpoint import _is_metric_state
-
     state = {
         k: (v.to(dtype) if v.is_floating_point() else v).clone()
         for k, v in ckpt["state_dict"].items()
-        if not _is_metric_state(k)
+        if not is_metric_state(k)
     }
     meta = dict(ckpt.get("mvgformer") or {})
     meta[STORAGE_KEY] = str(dtype).replace("torch.", "")
