@@ -51,6 +51,7 @@ def main() -> None:
     ap.add_argument("--filter-threshold", type=float, default=None, help="default: the checkpoint's")
     ap.add_argument("--score-threshold", type=float, default=None, help="default: the checkpoint's")
     ap.add_argument("--no-nms", action="store_true")
+    ap.add_argument("--nms-keep", default=None, help="top | medoid | mean (default: the checkpoint's)")
     ap.add_argument("--rig", default="panoptic", help="panoptic | shelf | campus | a calibration file")
     ap.add_argument("--cameras", default=None, help="an arrangement (default CMU0 on panoptic, else all cameras)")
     a = ap.parse_args()
@@ -64,6 +65,8 @@ def main() -> None:
         post["score_threshold"] = a.score_threshold
     if a.no_nms:
         post["nms"] = False
+    if a.nms_keep is not None:
+        post["nms_keep"] = a.nms_keep
     cameras = a.cameras or ("CMU0" if a.rig == "panoptic" else None)
     ds = in_domain_frames(ckpt, a.frames, a.seed, a.rig, cameras)
     stages: Dict[str, List[float]] = {k: [] for k in ("all queries", "active", "above threshold", "detections")}
@@ -108,7 +111,7 @@ def main() -> None:
             ap_pick.update(picked, s, v, *args, frame_ids=b["frame_index"])
     print(
         f"{a.ckpt}: {a.frames} frames, filter_threshold {net.filter_threshold}, "
-        f"score_threshold {post['score_threshold']}, nms {post['nms']}\n"
+        f"score_threshold {post['score_threshold']}, nms {post['nms']}, nms_keep {post['nms_keep']}\n"
     )
     print("| stage | persons with a pose < 100 mm | < 150 mm | median nearest (mm) |\n|---|---|---|---|")
     for name, err in stages.items():

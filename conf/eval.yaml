@@ -27,6 +27,7 @@ postprocess:                # overrides of the checkpoint's post-processing; nul
   dist_thr: null
   num_nearby_joints: null
   max_detections: null
+  nms_keep: null            # top | medoid | mean: what a group of duplicates reports (model.nms)
 table_metrics: [ap25, ap50, ap100, ap150, map, mpjpe, recall500]
 viz: false                  # write pictures for a few frames of every set
 viz_frames: 2               # how many frames per set (the first ones)

@@ -45,6 +45,7 @@ postprocess:                # overrides of the checkpoint's post-processing; nul
   dist_thr: null
   num_nearby_joints: null
   max_detections: null
+  nms_keep: null            # top | medoid | mean: what a group of duplicates reports (model.nms)
 viz: false                  # per-frame pictures: every view with the reprojected poses, and a 3D view
 viz_3d: true                # with viz: also the 3D view (matplotlib, ~0.3 s a frame)
 video: false                # one MP4 per camera with the reprojected poses (video/<camera>.mp4)

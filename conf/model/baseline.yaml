@@ -31,6 +31,7 @@ postprocess:
   dist_thr: 0.3
   num_nearby_joints: 7
   max_detections: 100
+  nms_keep: top                # top (published) | medoid | mean: what a group of duplicates reports
 
 pcp_sets: [shelf, campus]
 pcp_actors: 4

@@ -78,6 +78,7 @@ postprocess:
   dist_thr: 0.3
   num_nearby_joints: 7
   max_detections: 100
+  nms_keep: top                # top (published) | medoid | mean: what a group of duplicates reports
 
 pcp_sets: [shelf, campus]      # evaluation sets scored with PCP too (Shelf / Campus protocol)
 pcp_actors: 4                  # actor slots of the PCP ground truth (Shelf 4, Campus 3)

@@ -157,6 +157,7 @@ class MVGFormerModule(L.LightningModule):
             self.post_cfg["dist_thr"],
             self.post_cfg["num_nearby_joints"],
             self.post_cfg["max_detections"],
+            self.post_cfg["nms_keep"],
         )
         return {"pred_poses": p, "pred_scores": s, "pred_valid": v, "pred_queries": q, "raw": out}
 

@@ -118,9 +118,15 @@ class OptimOptions(_Options):
             raise OptionsError(f"model.optim.weight_decay: expected >= 0, got {self.weight_decay}")
 
 
+NMS_KEEP = ("top", "medoid", "mean")
+
+
 @dataclass
 class PostprocessOptions(_Options):
-    """Detections from the last layer: score threshold, nearby-joints NMS, at most 100 per frame."""
+    """Detections from the last layer: score threshold, nearby-joints NMS, at most 100 per frame.
+    ``nms_keep``: what a group of duplicates reports, ``top`` (published: its top-scoring pose),
+    ``medoid`` (the member the group agrees on) or ``mean`` (the score-weighted mean pose);
+    ``mvgformer.model.nms``."""
 
     GROUP = "postprocess"
     score_threshold: float = 0.1
@@ -128,8 +134,10 @@ class PostprocessOptions(_Options):
     dist_thr: float = 0.3
     num_nearby_joints: int = 7
     max_detections: int = 100
+    nms_keep: str = "top"
 
     def check(self) -> None:
+        _choice("postprocess", "nms_keep", self.nms_keep, NMS_KEEP)
         if int(self.max_detections) < 1:
             raise OptionsError(f"model.postprocess.max_detections: expected >= 1, got {self.max_detections}")
 
