@@ -11,7 +11,13 @@ the losses, the backward pass and the optimiser step (ms per frame)::
 
     python benchmarks/bench_train.py breakdown --batch 1 4
 
-Run it on an older checkout with ``PYTHONPATH=/tmp/old/src python benchmarks/bench_train.py
+``check``: one line to compare a machine with the figures in docs/performance.md: the CPU
+(``lscpu``'s model name and the AVX-512 / AMX flags, benchmarks/machine.py), torch, and the
+``breakdown`` loop at batch 1 on one core, turned into the main job's training time::
+
+    python benchmarks/bench_train.py check
+
+Run the breakdown on an older checkout with ``PYTHONPATH=/tmp/old/src python benchmarks/bench_train.py
 breakdown`` (its code, this script).
 
 ``e2e``: real ``mvgformer-train`` runs (rendering in the loop, Lightning, DDP for 2 processes)
@@ -36,12 +42,14 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Dict, List
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 
 
-def breakdown(batches, steps: int, weights: str = None) -> None:
+def breakdown(batches, steps: int, weights: str = None, show: bool = True) -> Dict[str, List[float]]:
+    """Seconds per frame of each part (and frames / s) per batch size; printed as a table if ``show``."""
     import torch
     from hydra import compose, initialize_config_dir
     from hydra.utils import instantiate
@@ -90,8 +98,6 @@ def breakdown(batches, steps: int, weights: str = None) -> None:
     module.train()
     opt = torch.optim.Adam([p for p in module.parameters() if p.requires_grad], lr=1e-3)
     k = module.assign_cfg["k"]
-    print("| part | " + " | ".join(f"batch {b}, ms/frame" for b in batches) + " |")
-    print("|---|" + "---|" * len(batches))
     rows = collections.OrderedDict()
     for B in batches:
         T.clear()
@@ -170,9 +176,28 @@ def breakdown(batches, steps: int, weights: str = None) -> None:
         )
         for name, v in values.items():
             rows.setdefault(name, []).append(v)
-    for name, vals in rows.items():
-        fmt = (lambda v: f"{v:.2f}") if name.startswith("frames") else (lambda v: f"{1000 * v:.1f}")
-        print(f"| {name} | " + " | ".join(fmt(v) for v in vals) + " |")
+    if show:
+        print("| part | " + " | ".join(f"batch {b}, ms/frame" for b in batches) + " |")
+        print("|---|" + "---|" * len(batches))
+        for name, vals in rows.items():
+            fmt = (lambda v: f"{v:.2f}") if name.startswith("frames") else (lambda v: f"{1000 * v:.1f}")
+            print(f"| {name} | " + " | ".join(fmt(v) for v in vals) + " |")
+    return rows
+
+
+def check(steps: int, weights: str) -> None:
+    """One line to compare machines: the CPU, and the main job's training step on one core."""
+    from machine import machine_line
+
+    rows = breakdown([1], steps, weights, show=False)
+    step, render = rows["step total (without rendering)"][0], rows["rendering + sample (dataset)"][0]
+    fps = rows["frames / s with rendering, one core"][0]
+    minutes = 4800 / (2 * fps) / 60  # the main job: 4800 frames on 2 processes of one core each
+    print(
+        f"{machine_line()} | main-job training step {1000 * step:.0f} ms + rendering {1000 * render:.0f} ms "
+        f"per frame = {fps:.2f} frames/s per core -> about {minutes:.0f} min for the main job's 4800 frames "
+        "on 2 processes (validation, test and start-up not counted)"
+    )
 
 
 def e2e(repos, batches, procs, frames: int, weights: str, extra) -> None:
@@ -247,6 +272,9 @@ def main() -> None:
     b.add_argument("--batch", type=int, nargs="+", default=[1, 4])
     b.add_argument("--steps", type=int, default=6)
     b.add_argument("--weights", default=str(ROOT / "src/mvgformer/resources/backbones/pose_resnet_cpu.pt"))
+    c = sub.add_parser("check", help="one line: the machine and the main job's step on one core")
+    c.add_argument("--steps", type=int, default=20)
+    c.add_argument("--weights", default=str(ROOT / "src/mvgformer/resources/backbones/pose_resnet_cpu.pt"))
     e = sub.add_parser("e2e")
     e.add_argument("--repo", nargs="+", default=[str(ROOT)])
     e.add_argument("--batch", type=int, nargs="+", default=[1])
@@ -257,6 +285,8 @@ def main() -> None:
     a = ap.parse_args()
     if a.mode == "breakdown":
         breakdown(a.batch, a.steps, a.weights)
+    elif a.mode == "check":
+        check(a.steps, a.weights)
     else:
         e2e(a.repo, a.batch, a.procs, a.frames, a.weights, a.overrides)
 

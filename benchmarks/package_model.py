@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import platform
 import subprocess
 import sys
 import time
@@ -24,21 +23,12 @@ from pathlib import Path
 import torch
 import yaml
 
+from machine import cpu_model  # benchmarks/machine.py
 from mvgformer.tasks.checkpoint import load_checkpoint, run_config, save_weights
 from mvgformer.tasks.packaged import packaged_metadata_path, packaged_model_path, slim_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 SUITE_METRICS = ("ap25", "ap50", "ap100", "ap150", "map", "mpjpe", "recall500", "pcp")
-
-
-def cpu_model() -> str:
-    try:
-        for line in subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout.splitlines():
-            if line.startswith("Model name:"):
-                return line.split(":", 1)[1].strip()
-    except (OSError, subprocess.CalledProcessError):
-        pass
-    return platform.processor() or "unknown"
 
 
 def run_command(run: Path) -> str:
