@@ -21,6 +21,7 @@ defaults:
   - paths: default
   - hydra: default
   - experiment: null
+  - lever: null               # one change of the recipe (conf/lever/, swept by sweep=recipe)
   - sweep: null
   - debug: null
 

@@ -120,7 +120,7 @@ def test_every_experiment_composes_and_instantiates(tmp_path, experiment):
     "group, option",
     [
         (g, o)
-        for g in ("model", "trainer", "callbacks", "logger", "pretrain", "debug", "data", "paths")
+        for g in ("model", "trainer", "callbacks", "logger", "pretrain", "debug", "data", "paths", "lever")
         for o in _names(g)
     ],
 )
@@ -130,7 +130,7 @@ def test_every_group_option_composes_with_train(tmp_path, group, option):
         overrides.append("data.shared.root=/nonexistent")  # readers are built lazily: composing needs no data
     cfg = compose_cfg("train", overrides, tmp_path / "run")
     _assert_file_applied(cfg, group, option, skip={"data.shared.root"})
-    if group in ("model", "debug", "pretrain"):
+    if group in ("model", "debug", "pretrain", "lever"):
         _instantiate_train_parts(cfg)
     elif group in ("callbacks", "logger"):
         instantiate_group(cfg.get(group), group)
@@ -178,6 +178,24 @@ def test_the_published_ablation_values_are_swept(tmp_path):
         "fusion": "mlp,attention,mean",
         "embedding": "person,joint,human",
     }
+
+
+def test_each_lever_changes_the_recipe_and_the_recipe_sweep_runs_them_all(tmp_path):
+    from omegaconf import OmegaConf
+
+    def plain(overrides, where):
+        cfg = OmegaConf.to_container(compose_cfg("train", overrides, tmp_path / where), resolve=False)
+        cfg.pop("hydra"), cfg.pop("paths")  # the run directories and the choices differ
+        return cfg
+
+    ref = plain(["lever=ref"], "ref")
+    assert plain([], "none") == ref
+    for lever in _names("lever"):
+        values = OmegaConf.to_container(OmegaConf.load(CONF / "lever" / f"{lever}.yaml"))
+        changed = [(k, v) for k, v in _leaves(values or {}) if OmegaConf.select(OmegaConf.create(ref), k) != v]
+        assert (lever == "ref") == (not changed), (lever, changed)  # ref alone changes nothing
+    swept = str(compose_cfg("train", ["sweep=recipe"], tmp_path / "sweep").hydra.sweeper.params["lever"])
+    assert sorted(swept.split(",")) == _names("lever")
 
 
 @pytest.mark.parametrize("app", ["eval", "suite", "compare"])
