@@ -1,0 +1,83 @@
+"""The recipe ablation's table (docs/results.md): one row per lever, over the runs found below the
+given directories (each run directory holds metrics.json and .hydra/overrides.yaml; a multirun's
+jobs are found inside it). A row is the runs whose overrides agree apart from the seed, the
+experiment, the sweep and hydra's own; with several seeds it gives mean +- std (n - 1) and n.
+
+    python benchmarks/ablation_table.py outputs/train/multiruns/recipe/<time> [more run dirs]
+        [--set CMU0] [--ref lever=ref]
+
+Columns: test AP100, mAP, MPJPE (mm), recall100 (the share of people with a detection under
+100 mm: the AP100 criterion without the ranking, as in benchmarks/recall_stages.py), the best
+validation MPJPE (what selected the checkpoint), and the minutes of fitting (training and
+validation, Lightning's fit).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from collections import OrderedDict
+from pathlib import Path
+from typing import Dict, List, Sequence, Tuple
+
+import yaml
+
+IGNORED = ("seed=", "experiment=", "sweep=", "hydra.", "resume=", "+callbacks", "callbacks.")
+
+
+def runs(roots: Sequence[str]) -> List[Path]:
+    """Every run directory (with metrics.json) at or below the roots, in path order."""
+    found: List[Path] = []
+    for root in map(Path, roots):
+        found += sorted({p.parent for p in root.rglob("metrics.json") if (p.parent / ".hydra").is_dir()})
+    return found
+
+
+def label_and_seed(run: Path) -> Tuple[str, str]:
+    overrides = yaml.safe_load((run / ".hydra" / "overrides.yaml").read_text()) or []
+    kept = [o for o in overrides if not o.startswith(IGNORED)]
+    seed = next((o.split("=", 1)[1] for o in overrides if o.startswith("seed=")), "42")
+    return " ".join(sorted(kept)) or "lever=ref", seed
+
+
+def cell(values: List[float], fmt: str) -> str:
+    if len(values) == 1:
+        return format(values[0], fmt)
+    return f"{format(statistics.mean(values), fmt)} +- {format(statistics.stdev(values), fmt)}"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("dirs", nargs="+")
+    ap.add_argument("--set", default="CMU0", help="the test / validation set of the columns")
+    a = ap.parse_args()
+    columns = OrderedDict(
+        [
+            ("AP100", (f"test/{a.set}/ap100", ".3f", 1.0)),
+            ("mAP", (f"test/{a.set}/map", ".3f", 1.0)),
+            ("MPJPE mm", (f"test/{a.set}/mpjpe", ".1f", 1.0)),
+            ("recall100", (f"test/{a.set}/recall100", ".3f", 1.0)),
+            ("val MPJPE mm", (f"best/val/{a.set}/mpjpe", ".1f", 1.0)),
+            ("fit min", ("time/fit_s", ".1f", 1 / 60)),
+        ]
+    )
+    rows: Dict[str, Dict[str, List[float]]] = OrderedDict()
+    seeds: Dict[str, List[str]] = OrderedDict()
+    for run in runs(a.dirs):
+        metrics = json.loads((run / "metrics.json").read_text())
+        label, seed = label_and_seed(run)
+        row = rows.setdefault(label, {c: [] for c in columns})
+        seeds.setdefault(label, []).append(seed)
+        for name, (key, _, scale) in columns.items():
+            if key in metrics:
+                row[name].append(float(metrics[key]) * scale)
+    print("| lever | seeds | " + " | ".join(columns) + " |")
+    print("|---|---|" + "---|" * len(columns))
+    for label, row in rows.items():
+        cells = [cell(row[c], columns[c][1]) if row[c] else "" for c in columns]
+        print(f"| {label} | {','.join(seeds[label])} | " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
