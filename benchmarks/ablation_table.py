@@ -24,6 +24,29 @@ from typing import Dict, List, Sequence, Tuple
 import yaml
 
 IGNORED = ("seed=", "experiment=", "sweep=", "hydra.", "resume=", "+callbacks", "callbacks.")
+LEVERS = Path(__file__).resolve().parents[1] / "conf" / "lever"
+
+
+def _leaves(node, prefix=""):
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _leaves(v, f"{prefix}{k}.")
+    else:
+        yield f"{prefix[:-1]}={v_text(node)}"
+
+
+def v_text(value) -> str:
+    return "[" + ",".join(map(v_text, value)) + "]" if isinstance(value, list) else str(value)
+
+
+def lever_overrides() -> Dict[str, str]:
+    """Each lever's overrides as one sorted string, -> ``lever=<name>`` (so that a run given the
+    same change on the command line gets the lever's row)."""
+    out = {}
+    for path in sorted(LEVERS.glob("*.yaml")):
+        values = yaml.safe_load(path.read_text()) or {}
+        out[" ".join(sorted(_leaves(values)))] = f"lever={path.stem}"
+    return out
 
 
 def runs(roots: Sequence[str]) -> List[Path]:
@@ -36,9 +59,10 @@ def runs(roots: Sequence[str]) -> List[Path]:
 
 def label_and_seed(run: Path) -> Tuple[str, str]:
     overrides = yaml.safe_load((run / ".hydra" / "overrides.yaml").read_text()) or []
-    kept = [o for o in overrides if not o.startswith(IGNORED)]
+    kept = [o.replace(" ", "") for o in overrides if not o.startswith(IGNORED)]
     seed = next((o.split("=", 1)[1] for o in overrides if o.startswith("seed=")), "42")
-    return " ".join(sorted(kept)) or "lever=ref", seed
+    label = " ".join(sorted(kept))
+    return lever_overrides().get(label, label) or "lever=ref", seed
 
 
 def cell(values: List[float], fmt: str) -> str:

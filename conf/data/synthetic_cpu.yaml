@@ -3,7 +3,7 @@
 # overrides, on the packaged backbone, within 20 minutes on 2 CPU cores; the epochs are
 # trainer.max_epochs in conf/trainer/cpu.yaml), and the capture space of the query grid set to where
 # the synthetic people stand (the 3 x 3 m centre of the dome) instead of the rig's 8 x 8 m: a
-# grid of few queries (64 = 8 x 8, 0.5 m apart) then covers the people, not the empty room.
+# grid of few queries (100 = 10 x 10, 0.36 m apart) then covers the people, not the empty room.
 # `shared.space` goes to every dataset that takes `space` (the batch's space_center / space_size
 # place the grid); mvgformer-eval reads it from the checkpoint and uses the same size for the
 # suite's sets (centred on each rig's people area, conf/sources).

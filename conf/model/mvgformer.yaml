@@ -12,7 +12,8 @@ _recursive_: false
 net:
   _target_: mvgformer.model.MVGFormer
   # backbone: conf/model/backbone/pose_resnet_cpu.yaml (shared with conf/model/baseline.yaml)
-  num_queries: 64              # Q (published 1024 = a 32 x 32 grid)
+  num_queries: 100             # Q, a 10 x 10 grid (published 1024 = 32 x 32); 64 -> 100 raised the main
+                               # job's AP100 0.635 -> 0.704 (docs/results.md "The recipe ablation")
   num_layers: 3                # decoder layers (published 4)
   num_joints: 15
   d_model: 64                  # (published 256)
@@ -78,7 +79,8 @@ postprocess:
   dist_thr: 0.3
   num_nearby_joints: 7
   max_detections: 100
-  nms_keep: top                # top (published) | medoid | mean: what a group of duplicates reports
+  nms_keep: medoid             # top (published) | medoid | mean: what a group of duplicates reports;
+                               # medoid: AP100 +0.01 to +0.07 on every checkpoint measured (docs/results.md)
 
 pcp_sets: [shelf, campus]      # evaluation sets scored with PCP too (Shelf / Campus protocol)
 pcp_actors: 4                  # actor slots of the PCP ground truth (Shelf 4, Campus 3)

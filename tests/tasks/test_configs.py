@@ -339,7 +339,7 @@ with initialize_config_dir({str(conf_dir())!r}, version_base="1.3"):
 assert "mvgformer" not in sys.modules, "composing imported mvgformer"
 assert cfgs["train"].trainer.max_epochs == 1 and cfgs["train"].trainer.accumulate_grad_batches == 1
 import mvgformer
-assert cfgs["train"].monitor_mode == "min" and cfgs["train"].model.net.num_queries == 64
+assert cfgs["train"].monitor_mode == "min" and cfgs["train"].model.net.num_queries == 100
 assert OmegaConf.to_container(cfgs["eval"].suite, resolve=True)["name"] == "in_domain"
 print("OK")
 """

@@ -94,7 +94,7 @@ def test_a_checkpoint_that_does_not_fit_the_requested_model_lists_the_keys(train
     text = str(info.value)
     assert "net.layers.2." in text and "does not fit" in text
     assert any(k.startswith("net.layers.2.") for k in info.value.missing)
-    assert any("query_embed" in k for k, _, _ in info.value.shapes)  # 64 queries vs 16
+    assert any("query_embed" in k for k, _, _ in info.value.shapes)  # 100 queries vs 16
 
 
 def test_resuming_training_from_a_checkpoint_of_another_model_fails_with_the_keys(trained_run, tmp_path):
