@@ -77,7 +77,9 @@ def test_nms_keep_medoid_reports_the_member_the_group_agrees_on():
     assert s[0, 0].item() == scores[0, 3].item()  # the group keeps its confidence (the top score)
     # a group of two reports its top-scoring member (its cost is the other's score times the distance)
     pair = torch.stack([_pose(0, 0), _pose(50, 0)])[None]
-    _, _, _, q = postprocess(pair, torch.tensor([[0.4, 0.8]]), torch.ones(1, 2, dtype=torch.bool), 0.1, nms_keep="medoid")
+    _, _, _, q = postprocess(
+        pair, torch.tensor([[0.4, 0.8]]), torch.ones(1, 2, dtype=torch.bool), 0.1, nms_keep="medoid"
+    )
     assert q[0, 0].item() == 1
 
 
