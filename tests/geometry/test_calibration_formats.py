@@ -372,3 +372,64 @@ def test_the_package_imports_without_tomllib_and_says_what_reading_toml_needs(tm
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr[-2000:]
     assert "ERROR" in result.stdout and "needs Python 3.11+ or the tomli package" in result.stdout
+
+
+# ----------------------------------------------------------------------------- one home per format
+def _local_imports(module) -> set:
+    """The project modules ``module`` imports (absolute names), read from its source."""
+    import ast
+    import inspect
+
+    tree = ast.parse(inspect.getsource(module))
+    package = module.__name__.rsplit(".", 1)[0] if not hasattr(module, "__path__") else module.__name__
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            base = package.rsplit(".", node.level - 1)[0] if node.level > 1 else package
+            out |= {f"{base}.{node.module}"} if node.module else {f"{base}.{a.name}" for a in node.names}
+    return out
+
+
+def test_each_format_is_one_module_holding_its_reader_and_writer_and_needing_no_other_format():
+    import sys
+
+    from mvgformer.geometry import formats
+
+    shared = {"mvgformer.geometry.formats.common", "mvgformer.geometry.formats.filestorage"}
+    format_modules = {sys.modules[f.read.__module__] for f in formats.TABLE}
+    assert [f.name for f in formats.TABLE] == list(FORMATS)
+    assert len(format_modules) == len(FORMATS)  # one module per format
+    for fmt in formats.TABLE:
+        module = sys.modules[fmt.read.__module__]
+        assert module.__name__ == f"mvgformer.geometry.formats.{fmt.name}"
+        assert fmt.write.__module__ == module.__name__  # reader and writer in one home
+        assert _local_imports(module) <= shared | {"mvgformer.geometry.camera"}, module.__name__
+    for name in shared:  # the shared checks know no format
+        assert not _local_imports(sys.modules[name]) & {m.__name__ for m in format_modules}
+
+
+def test_reading_a_format_runs_code_of_that_format_alone(tmp_path):
+    """A profile of one read: of the format modules, only the format's own runs (the shared checks
+    and the table aside); before, reading anipose alternated 24 times between two files that each
+    held formats (calibration_formats.py, calibration_io.py)."""
+    import sys
+
+    from mvgformer.geometry import formats
+
+    cameras = list(load_rig("panoptic").cameras[:2])
+    files = {f.name: sys.modules[f.read.__module__].__file__ for f in formats.TABLE}
+    names = {"panoptic": "c.json", "shelf_campus": "c.json", "anipose": "c.toml", "opencv": "c.yml"}
+    for fmt in FORMATS:
+        written = write_calibration(cameras, tmp_path / fmt / names.get(fmt, "folder"), fmt)
+        ran = set()
+
+        def profile(frame, event, arg):
+            if event == "call" and frame.f_code.co_filename in files.values():
+                ran.add(frame.f_code.co_filename)
+
+        sys.setprofile(profile)
+        try:
+            read_calibration(written, fmt, image_size=(1920, 1080))
+        finally:
+            sys.setprofile(None)
+        assert ran == {files[fmt]}, (fmt, ran)

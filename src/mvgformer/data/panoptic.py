@@ -43,8 +43,8 @@ from ..geometry import (
     stack_cameras,
 )
 from ..geometry.affine import get_affine
-from ..geometry.calibration_io import PANOPTIC_AXES, PANOPTIC_CM_TO_MM
 from ..geometry.camera import select_cameras
+from ..geometry.formats.panoptic import PANOPTIC_AXES, PANOPTIC_CM_TO_MM
 from .arrangements import Arrangement, ArrangementSpec, load_arrangement
 from .augment import Augmentation
 from .images import load_views

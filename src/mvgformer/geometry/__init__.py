@@ -3,21 +3,17 @@
 from .affine import affine_points, content_box, get_affine, transform_camera
 from .calibration import FORMATS as CALIBRATION_FORMATS
 from .calibration import (
+    CalibrationError,
     axes_meeting_point,
     calibration_summary,
     detect_format,
     read_calibration,
     write_calibration,
 )
-from .calibration_io import (
-    CalibrationError,
-    read_panoptic_calibration,
-    read_shelf_campus_calibration,
-    write_panoptic_calibration,
-    write_shelf_campus_calibration,
-)
 from .camera import Camera, CameraError, select_cameras, stack_cameras
 from .camera_batch import CameraBatch
+from .formats.panoptic import read_panoptic_calibration, write_panoptic_calibration
+from .formats.shelf_campus import read_shelf_campus_calibration, write_shelf_campus_calibration
 from .joints import (
     CAMPUS14,
     COCO19,
