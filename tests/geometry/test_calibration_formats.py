@@ -433,3 +433,14 @@ def test_reading_a_format_runs_code_of_that_format_alone(tmp_path):
         finally:
             sys.setprofile(None)
         assert ran == {files[fmt]}, (fmt, ran)
+
+
+def test_anipose_writer_keeps_the_order_of_more_than_ten_cameras(tmp_path):
+    """aniposelib (and our reader) sort the table names as text: cam_10 would come before cam_2.
+    The writer pads the numbers (cam_00 ... cam_11), so the cameras come back in their order."""
+    cameras = list(load_rig("panoptic").cameras[:12])
+    written = write_calibration(cameras, tmp_path / "twelve.toml", "anipose")
+    assert [c.name for c in read_calibration(written)] == [c.name for c in cameras]
+    assert "[cam_00]" in written.read_text() and "[cam_11]" in written.read_text()
+    few = write_calibration(cameras[:10], tmp_path / "ten.toml", "anipose")  # ten or fewer: as aniposelib writes
+    assert "[cam_0]" in few.read_text() and "[cam_9]" in few.read_text()

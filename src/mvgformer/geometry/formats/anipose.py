@@ -4,7 +4,7 @@ One ``[cam_N]`` table per camera with ``name``, ``size`` [w, h], ``matrix``, ``d
 ``rotation`` (Rodrigues vector, world to camera), ``translation``; unit: the board's, mm by
 default (``[metadata] units`` when present, which the writer records). aniposelib's
 ``CameraGroup.load`` orders the cameras by their table names sorted as text (``cam_10`` before
-``cam_2``); the reader does the same.
+``cam_2``); the reader does the same, and the writer pads the numbers so that the order is kept.
 """
 
 from __future__ import annotations
@@ -93,13 +93,17 @@ def _toml_value(value: Any) -> str:
 
 def write_anipose_calibration(cameras: Sequence[Camera], path: PathLike, units: str = "mm") -> Path:
     """Write ``calibration.toml`` in aniposelib's layout; ``[metadata] units`` records the unit.
+
+    The tables are ``cam_0`` ... ``cam_9``, zero-padded from 11 cameras on (``cam_00`` ...
+    ``cam_10``) so that aniposelib, which sorts their names as text, keeps the cameras' order.
     Returns ``path``."""
     scale = unit_scale(units, str(path))
+    digits = len(str(len(cameras) - 1))  # cam_00 ... cam_10: sorted as text, as aniposelib sorts, in order
     lines: List[str] = []
     for index, cam in enumerate(cameras):
         rvec = cv2.Rodrigues(np.asarray(cam.R, dtype=np.float64))[0].reshape(3)
         lines += [
-            f"[cam_{index}]",
+            f"[cam_{index:0{digits}d}]",
             f"name = {_toml_value(cam.name)}",
             f"size = {_toml_value([cam.width, cam.height])}",
             f"matrix = {_toml_value(cam.K.tolist())}",
