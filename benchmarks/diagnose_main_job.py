@@ -28,7 +28,7 @@ from _testset import in_domain_frames
 from mvgformer.data.collate import collate_samples
 from mvgformer.lit import MVGFormerModule
 from mvgformer.model import assign
-from mvgformer.model.geometry_module import project_to_views, triangulate_from_views
+from mvgformer.geometry.network_views import project_to_views, triangulate_from_views
 from mvgformer.model.queries import grid_anchors, noisy_gt_anchors
 from mvgformer.tasks.checkpoint import load_checkpoint
 

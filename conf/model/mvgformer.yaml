@@ -30,8 +30,18 @@ net:
   level_correction: true
   share_layers: false          # one set of decoder weights for all layers
   embedding: person            # person | joint | human (appearance embedding of the queries)
-  query_init: grid             # grid | refine | gt_noise
+  query_init: grid             # grid | refine | gt_noise | proposals (the learning-free pipeline's
+                               # poses in the first num_proposals slots, the grid in the rest)
   gt_noise_sigma: 100.0
+  num_proposals: 0             # query_init=proposals: slots proposals may fill (of num_queries)
+  proposal_copies: 1           # training: slots per proposal (the copies after the first jittered)
+  proposal_jitter: 0.0         # mm, std of the copies' shift
+  proposal_settings: {}        # the pipeline's settings (mvgformer.proposals.ProposalSettings;
+                               # the baseline's defaults)
+  view_weights: learned        # learned (published) | heatmap | product | gated: the triangulation's
+                               # per-view weights (heatmap evidence at the refined 2D joints)
+  view_weights_from: 0         # the first layer using view_weights (earlier ones: learned)
+  heatmap_window: 3            # heatmap pixels: the evidence is the max over this neighbourhood
   # default query-grid capture space (mm) for batches without one; the synthetic and real
   # datasets carry their rig's space (Panoptic: centre [0, -500, 800], size [8000, 8000, 2000])
   space_center: [0.0, -500.0, 800.0]

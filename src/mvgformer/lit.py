@@ -105,11 +105,12 @@ class MVGFormerModule(L.LightningModule):
 
     # ------------------------------------------------------------------ training
     def training_step(self, batch: Dict[str, Tensor], batch_idx: int) -> Tensor:
-        anchors = self.net.initial_anchors(batch)
+        encoded = self.net.encode(batch["images"])
+        anchors = self.net.initial_anchors(batch, encoded)
         pairs = assign(
             anchors, batch["poses_3d"], batch["person_valid"], self.assign_cfg["method"], self.assign_cfg["k"]
         )
-        out = self.net(batch, pairs, anchors=anchors)  # the anchors the assignment was made on
+        out = self.net(batch, pairs, anchors=anchors, encoded=encoded)  # the anchors the assignment was made on
         num = _num_persons(batch)
         B, Q = anchors.shape[:2]
         positives = torch.zeros(B, Q, device=anchors.device)

@@ -5,39 +5,16 @@ import pytest
 import torch
 
 from mvgformer.baseline import GeometricBaseline
-from mvgformer.data import SyntheticMultiViewDataset
-from mvgformer.data.collate import collate_samples
 from mvgformer.lit import MVGFormerModule
-from mvgformer.model.heatmaps import gaussian_heatmaps
 from mvgformer.model.nms import postprocess
 
-BACKBONE = {
-    "_target_": "mvgformer.model.PoseResNet",
-    "depth": 18,
-    "width": 8,
-    "deconv_channels": [16, 16, 16],
-    "frozen": True,
-}
-
-
-def _batch(n=2, seed=1000):
-    ds = SyntheticMultiViewDataset(
-        rig="panoptic", cameras="CMU0", num_frames=n, seed=seed, input_size=[320, 192], scene={"max_people": 4}
-    )
-    return collate_samples([ds[i] for i in range(n)])
-
-
-def _gt_heatmaps(batch):
-    B, V = batch["images"].shape[:2]
-    vis = batch["joints_2d_vis"] & batch["person_valid"][:, None, :, None]
-    hm = gaussian_heatmaps(batch["poses_2d"].flatten(0, 1), vis.flatten(0, 1), (48, 80), 4.0, 2.0)
-    return hm.view(B, V, 15, 48, 80)
+from ..proposals.ideal import BACKBONE, ideal_heatmaps, synthetic_batch
 
 
 def test_ideal_heatmaps_give_the_ground_truth():
-    batch = _batch(3)
+    batch = synthetic_batch(3)
     net = GeometricBaseline(BACKBONE)
-    out = net.poses_from_heatmaps(_gt_heatmaps(batch), batch).layers[0]
+    out = net.poses_from_heatmaps(ideal_heatmaps(batch), batch).layers[0]
     poses, scores, valid, _ = postprocess(out.poses_3d, out.scores, out.active)
     for b in range(3):
         P = int(batch["person_valid"][b].sum())
@@ -49,8 +26,8 @@ def test_ideal_heatmaps_give_the_ground_truth():
 
 
 def test_missing_views_drop_joints_not_persons():
-    batch = _batch(1)
-    hm = _gt_heatmaps(batch)
+    batch = synthetic_batch(1)
+    hm = ideal_heatmaps(batch)
     hm[:, 1:4] = 0  # three of the five views see nothing: two views are left
     net = GeometricBaseline(BACKBONE)
     out = net.poses_from_heatmaps(hm, batch).layers[0]
@@ -61,7 +38,7 @@ def test_missing_views_drop_joints_not_persons():
 
 
 def test_runs_inside_the_lightning_module():
-    batch = _batch(1)
+    batch = synthetic_batch(1)
     module = MVGFormerModule(
         {"_target_": "mvgformer.baseline.GeometricBaseline", "backbone": BACKBONE}, eval_sets=["CMU0"]
     )

@@ -2,7 +2,7 @@ import pytest
 import torch
 
 from mvgformer.model import assign
-from mvgformer.model.geometry_module import project_to_views
+from mvgformer.geometry.network_views import project_to_views
 
 from .conftest import make_batch, tiny_model
 

@@ -92,9 +92,8 @@ def test_the_checkpoint_mode_and_sweep_direction_follow_the_monitored_metric(tmp
     for metric, mode in (("map", "max"), ("ap100", "max"), ("recall500", "max"), ("mpjpe", "min")):
         cfg = compose_cfg("train", [f"monitor_metric={metric}"], tmp_path / "run")
         assert cfg.monitor == f"val/CMU0/{metric}" and cfg.callbacks.model_checkpoint.mode == mode, metric
-    if _has("hydra_plugins.hydra_optuna_sweeper"):
-        cfg = compose_cfg("train", ["hydra/sweeper=optuna_ap"], tmp_path / "run")
-        assert cfg.hydra.sweeper.direction == "minimize"
+    cfg = compose_cfg("train", ["hydra/sweeper=optuna_ap"], tmp_path / "run")
+    assert cfg.hydra.sweeper.direction == "minimize"
 
 
 @pytest.mark.parametrize("experiment", _names("experiment"))
@@ -180,7 +179,7 @@ def test_the_published_ablation_values_are_swept(tmp_path):
     }
 
 
-def test_each_lever_changes_the_recipe_and_the_recipe_sweep_runs_them_all(tmp_path):
+def test_each_lever_changes_the_recipe_and_the_ablation_sweeps_run_them_all(tmp_path):
     from omegaconf import OmegaConf
 
     def plain(overrides, where):
@@ -194,8 +193,12 @@ def test_each_lever_changes_the_recipe_and_the_recipe_sweep_runs_them_all(tmp_pa
         values = OmegaConf.to_container(OmegaConf.load(CONF / "lever" / f"{lever}.yaml"))
         changed = [(k, v) for k, v in _leaves(values or {}) if OmegaConf.select(OmegaConf.create(ref), k) != v]
         assert (lever == "ref") == (not changed), (lever, changed)  # ref alone changes nothing
-    swept = str(compose_cfg("train", ["sweep=recipe"], tmp_path / "sweep").hydra.sweeper.params["lever"])
-    assert sorted(swept.split(",")) == _names("lever")
+    swept = set()
+    for sweep in ("recipe", "decoder"):  # the recipe's and the decoder's ablations
+        levers = str(compose_cfg("train", [f"sweep={sweep}"], tmp_path / sweep).hydra.sweeper.params["lever"])
+        assert "ref" in levers.split(","), sweep
+        swept |= set(levers.split(","))
+    assert sorted(swept) == _names("lever")
 
 
 @pytest.mark.parametrize("app", ["eval", "suite", "compare"])
@@ -250,10 +253,9 @@ def test_the_slurm_launcher_config_composes(tmp_path):
     assert cfg.hydra.launcher.tasks_per_node == 8 and cfg.hydra.launcher.gpus_per_node == 8
 
 
-@pytest.mark.skipif(not _has("hydra_plugins.hydra_optuna_sweeper"), reason="hydra-optuna-sweeper not installed")
 def test_the_optuna_sweeper_config_composes(tmp_path):
-    cfg = compose_cfg("train", ["hydra/sweeper=optuna_ap"], tmp_path / "run")
-    # the default objective is val MPJPE: minimised (this test had been skipped, the plugin absent)
+    cfg = compose_cfg("train", ["hydra/sweeper=optuna_ap"], tmp_path / "run")  # our sweeper, always installed
+    # the default objective is val MPJPE: minimised
     assert cfg.hydra.sweeper._target_.endswith("OptunaSweeper") and cfg.hydra.sweeper.direction == "minimize"
     assert str(cfg.hydra.sweeper.storage).endswith("/optuna.db")
 

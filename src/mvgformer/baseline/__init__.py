@@ -1,8 +1,5 @@
-"""The learning-free geometric baseline (heatmap peaks, reprojection association, triangulation)."""
+"""The learning-free geometric baseline: the proposal pipeline's poses as detections."""
 
-from .association import JointPoints, associate
 from .geometric import GeometricBaseline
-from .grouping import group_persons, tree_order
-from .peaks import heatmap_peaks
 
-__all__ = ["GeometricBaseline", "JointPoints", "associate", "group_persons", "heatmap_peaks", "tree_order"]
+__all__ = ["GeometricBaseline"]

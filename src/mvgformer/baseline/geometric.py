@@ -1,6 +1,7 @@
 """A learning-free multi-view baseline in the spirit of Dong et al. (2019): per-view 2D joints
 from the backbone's heatmaps, cross-view association by reprojection, triangulation, and
-grouping along the skeleton. Only the 2D backbone is learned; nothing in 3D is.
+grouping along the skeleton (:mod:`mvgformer.proposals`, the pipeline MVGFormer's
+``query_init=proposals`` seeds its queries with). Only the 2D backbone is learned; nothing in 3D is.
 
 It returns what :class:`~mvgformer.model.MVGFormer` returns at evaluation (one "layer" with
 ``poses_3d``, ``scores``, ``active``), so :class:`~mvgformer.lit.MVGFormerModule`, the
@@ -15,14 +16,11 @@ import torch
 from hydra.utils import instantiate
 from torch import Tensor, nn
 
-from ..data.contract import CAMERA_KEYS
 from ..geometry import PANOPTIC15
 from ..model.backbone import PoseResNet
 from ..model.outputs import LayerOutput, NetworkOutput
 from ..model.queries import mean_pose
-from .association import associate
-from .grouping import group_persons
-from .peaks import heatmap_peaks
+from ..proposals import ProposalSettings, propose
 
 _OWN_KEYS = (
     "backbone",
@@ -92,10 +90,16 @@ class GeometricBaseline(nn.Module):
                 f"got num_joints={num_joints}"
             )
         self.num_joints = num_joints
-        self.peak_threshold, self.max_peaks, self.peak_window = peak_threshold, max_peaks, peak_window
-        self.max_reprojection_px, self.min_views = max_reprojection_px, min_views
-        self.bone_slack, self.min_joints = bone_slack, min_joints
-        self.undistort_iterations = undistort_iterations
+        self.settings = ProposalSettings(
+            peak_threshold=peak_threshold,
+            max_peaks=max_peaks,
+            peak_window=peak_window,
+            max_reprojection_px=max_reprojection_px,
+            min_views=min_views,
+            bone_slack=bone_slack,
+            min_joints=min_joints,
+            undistort_iterations=undistort_iterations,
+        )
         self.register_buffer("mean_pose", mean_pose(), persistent=False)
 
     @torch.no_grad()
@@ -120,32 +124,12 @@ class GeometricBaseline(nn.Module):
     def poses_from_heatmaps(self, heatmaps: Tensor, batch: Dict[str, Tensor]) -> NetworkOutput:
         """The learning-free part: heatmaps (B, V, J, H_h, W_h) and the batch's cameras -> poses."""
         images = batch["images"]
-        B, V, _, H, W = images.shape
-        hm = heatmaps.flatten(0, 1)  # (B*V, J, H_h, W_h)
-        stride = W / hm.shape[-1]
-        uv, sc, vd = heatmap_peaks(hm, stride, self.peak_threshold, self.max_peaks, self.peak_window)
-        M = uv.shape[2]
-        uv = uv.view(B, V, self.num_joints, M, 2)
-        sc, vd = sc.view(B, V, self.num_joints, M), vd.view(B, V, self.num_joints, M)
-        gate = self.max_reprojection_px * W / 320.0
-        per_sample = []
-        for b in range(B):
-            cams = {k: batch[k][b : b + 1].cpu() for k in CAMERA_KEYS}
-            pts = associate(
-                uv[b].cpu(), sc[b].cpu(), vd[b].cpu(), cams, (W, H), gate, self.min_views, self.undistort_iterations
-            )
-            poses, found, score = group_persons(
-                pts, self.mean_pose.cpu(), PANOPTIC15.limbs, PANOPTIC15.root, seed_joint=0, bone_slack=self.bone_slack
-            )
-            keep = found.sum(1) >= self.min_joints
-            per_sample.append((poses[keep], score[keep]))
-        K = max(1, max(p.shape[0] for p, _ in per_sample))
-        poses_out = images.new_zeros(B, K, self.num_joints, 3)
-        scores = images.new_zeros(B, K)
-        active = torch.zeros(B, K, dtype=torch.bool, device=images.device)
-        for b, (p, s) in enumerate(per_sample):
-            n = p.shape[0]
-            poses_out[b, :n], scores[b, :n], active[b, :n] = p.to(poses_out), s.to(scores), True
+        H, W = images.shape[-2:]
+        found = propose(heatmaps, batch, (W, H), self.settings, self.mean_pose)
+        scores = found.scores * found.valid.to(found.scores.dtype)
         return NetworkOutput(
-            layers=[LayerOutput(poses_3d=poses_out, scores=scores, active=active)], extras={"peaks": (uv, sc, vd)}
+            layers=[
+                LayerOutput(poses_3d=found.poses.to(images.dtype), scores=scores.to(images.dtype), active=found.valid)
+            ],
+            extras={"peaks": found.peaks},
         )

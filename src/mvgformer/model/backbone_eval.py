@@ -4,7 +4,7 @@ For every joint that is *visible* in a view (inside the image, annotated, and on
 person's pixels in the renderer's label map, i.e. not hidden behind someone), the maximum of
 that joint's heatmap within ``radius`` heatmap pixels of the true position is refined to
 sub-pixel precision (a parabola through the log heatmap per axis, as
-:func:`mvgformer.baseline.peaks.heatmap_peaks` does) and compared with the truth, in
+:func:`mvgformer.proposals.peaks.heatmap_peaks` does) and compared with the truth, in
 network-input pixels.
 """
 
@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from ..baseline.peaks import log_parabola_step
+from ..proposals.peaks import log_parabola_step
 
 # the evaluation views of the packaged backbone: every rig it must serve (rig, arrangement)
 CHECK_SETS: Dict[str, tuple] = {

@@ -15,8 +15,17 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from ..geometry.network_views import (
+    PROJECTIONS,
+    TRIANGULATIONS,
+    VIEW_WEIGHTS,
+    Cameras,
+    project_to_views,
+    triangulate_from_views,
+    view_weights,
+)
 from .attention import ProjectiveAttention
-from .geometry_module import PROJECTIONS, TRIANGULATIONS, Cameras, project_to_views, triangulate_from_views
+from .heatmaps import heatmap_at
 
 FUSIONS = ("mlp", "attention", "mean")
 GEOMETRIES = ("triangulation", "regression")
@@ -133,9 +142,14 @@ class DecoderLayer(nn.Module):
         offset_query: g_theta reads ``s_t + f`` (each view's sample plus the query point's
             updated feature, which says which joint it is) instead of ``s_t`` alone (published).
         sampling_radius: level pixels between the initial sampling points of a head (published 1).
-        triangulation: ``normalized`` or ``official`` (see :func:`.geometry_module.triangulate_from_views`).
+        triangulation: ``normalized`` or ``official`` (see
+            :func:`~mvgformer.geometry.network_views.triangulate_from_views`).
         projection: ``masked`` (joints behind a camera are outside it) or ``official`` (see
-            :func:`.geometry_module.project_to_views`).
+            :func:`~mvgformer.geometry.network_views.project_to_views`).
+        view_weights: the triangulation's per-view weights (see
+            :func:`~mvgformer.geometry.network_views.view_weights`): ``learned`` (published),
+            ``heatmap``, ``product`` or ``gated`` (these read the backbone's joint heatmaps at the
+            refined 2D joints, passed to :meth:`forward` as ``heat_evidence``).
     """
 
     def __init__(
@@ -158,8 +172,14 @@ class DecoderLayer(nn.Module):
         sampling_radius: float = 1.0,
         triangulation: str = "normalized",
         projection: str = "masked",
+        view_weights: str = "learned",
     ):
         super().__init__()
+        if view_weights not in VIEW_WEIGHTS:
+            raise ValueError(f"view_weights must be one of {VIEW_WEIGHTS}, got '{view_weights}'")
+        self.view_weights = view_weights
+        if view_weights == "gated":  # a in softmax(logit + a * log h), learned per layer
+            self.heat_gain = nn.Parameter(torch.ones(()))
         if projection not in PROJECTIONS:
             raise ValueError(f"projection must be one of {PROJECTIONS}, got '{projection}'")
         self.projection = projection
@@ -218,6 +238,8 @@ class DecoderLayer(nn.Module):
         refine_idx: Optional[Tensor] = None,
         refine_above: Optional[float] = None,
         zero_unrefined: bool = False,
+        heat_evidence: Optional[Tensor] = None,
+        heat_stride: float = 4.0,
     ) -> LayerOutput:
         """Run the layer on L = Q_active * J query points.
 
@@ -232,6 +254,10 @@ class DecoderLayer(nn.Module):
                 published evaluation: only selected queries are triangulated).
             zero_unrefined: the published query flow: the selection is :func:`select_official`
                 and every query not refined gets exactly 0 as its 3D output.
+            heat_evidence: (B, V, J, H_h, W_h) the heatmap evidence
+                (:func:`~mvgformer.model.heatmaps.heatmap_evidence`) that ``view_weights`` other
+                than ``learned`` read; None: this layer uses the learned weights.
+            heat_stride: network-input pixels per heatmap pixel.
         """
         B, L, C = tgt.shape
         Qa = L // num_joints
@@ -275,7 +301,13 @@ class DecoderLayer(nn.Module):
         logits = out[..., 2]
         if self.mask_outside_views:
             logits = logits.masked_fill(~inside_r, -1e4)
-        conf = logits.softmax(dim=1)  # over views
+        if self.view_weights == "learned" or heat_evidence is None:
+            conf = view_weights("learned", logits)  # (B, V, R*J) over views
+        else:
+            heat = heatmap_at(heat_evidence, uv, heat_stride)  # (B, V, R*J)
+            if self.mask_outside_views:
+                heat = heat.masked_fill(~inside_r, 0.0)
+            conf = view_weights(self.view_weights, logits, heat, getattr(self, "heat_gain", 1.0))
         if self.geometry == "triangulation":
             X, valid = triangulate_from_views(uv, conf, cams, self.undistort_iterations, self.triangulation)
             X = torch.where(valid.unsqueeze(-1), X.to(ref.dtype), ref_r.detach())

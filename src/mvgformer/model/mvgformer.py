@@ -12,22 +12,26 @@ refined and triangulated.
 from __future__ import annotations
 
 import copy
+from dataclasses import dataclass
 from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 import torch
 from torch import Tensor, nn
 
 from ..data.contract import CAMERA_KEYS
+from ..geometry.network_views import VIEW_WEIGHTS
+from ..proposals import ProposalSettings, propose
 from .backbone import PoseResNet
 from .decoder import DecoderLayer, real_entries
+from .heatmaps import heatmap_evidence
 from .losses import inverse_sigmoid
 from .outputs import LayerOutput, NetworkOutput
-from .queries import QueryEmbedding, grid_anchors, noisy_gt_anchors
+from .queries import QueryEmbedding, grid_anchors, mean_pose, noisy_gt_anchors, proposal_anchors
 from .sampling import as_rows
 
 QUERY_FLOWS = ("drop", "official")
 
-QUERY_INITS = ("grid", "refine", "gt_noise")
+QUERY_INITS = ("grid", "refine", "gt_noise", "proposals")
 HEATMAPS = "heatmaps"  # the name of the heatmap feature level
 BACKBONE_PRECISIONS = ("32", "bf16", "auto")
 
@@ -38,6 +42,14 @@ def native_bf16(device: torch.device) -> bool:
     if device.type == "cuda":
         return torch.cuda.is_bf16_supported()
     return device.type == "cpu" and bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+
+
+@dataclass
+class Encoded:
+    """What the backbone gives a forward: the decoder's feature levels and the joint heatmaps."""
+
+    levels: List[Tensor]  # per level (B * V, C, H_l, W_l), projected to d_model
+    heatmaps: Optional[Tensor] = None  # (B, V, J, H_h, W_h), where a lever reads them
 
 
 def _gather_points(x: Tensor, idx: Tensor, num_joints: int) -> Tuple[Tensor, Tensor]:
@@ -66,7 +78,16 @@ class MVGFormer(nn.Module):
             which is their next reference; ``active`` is the published selected set).
         share_layers: one set of layer weights used by every layer.
         embedding: ``person`` | ``joint`` | ``human`` (see :class:`QueryEmbedding`).
-        query_init: ``grid`` | ``refine`` | ``gt_noise``; ``gt_noise_sigma`` in mm.
+        query_init: ``grid`` | ``refine`` | ``gt_noise`` | ``proposals``; ``gt_noise_sigma`` in mm.
+            ``proposals``: the first ``num_proposals`` query slots start at the learning-free
+            pipeline's poses (:func:`~mvgformer.proposals.propose` on the backbone's heatmaps,
+            with ``proposal_settings``), the rest (and the slots no proposal fills) on the grid;
+            in training each proposal fills ``proposal_copies`` slots, the copies after the
+            first shifted by N(0, ``proposal_jitter``) mm.
+        view_weights: the triangulation's per-view weights in every layer from
+            ``view_weights_from`` on (the earlier ones: ``learned``), see
+            :func:`~mvgformer.geometry.network_views.view_weights`; ``heatmap_window`` (odd,
+            heatmap pixels) is the neighbourhood whose maximum the evidence reads.
         space_center, space_size: default capture space (mm) when a batch has none.
         filter_threshold: between-layer filtering threshold at evaluation (the detections' own
             threshold is ``postprocess.score_threshold``).
@@ -110,8 +131,38 @@ class MVGFormer(nn.Module):
         offset_query: bool = False,
         sampling_radius: float = 1.0,
         backbone_precision: str = "32",
+        view_weights: str = "learned",
+        view_weights_from: int = 0,
+        heatmap_window: int = 3,
+        num_proposals: int = 0,
+        proposal_copies: int = 1,
+        proposal_jitter: float = 0.0,
+        proposal_settings: Optional[Dict[str, Union[int, float]]] = None,
     ):
         super().__init__()
+        if view_weights not in VIEW_WEIGHTS:
+            raise ValueError(f"view_weights must be one of {VIEW_WEIGHTS}, got '{view_weights}'")
+        if not 0 <= int(view_weights_from) <= num_layers:
+            raise ValueError(f"view_weights_from must be a layer index in 0..{num_layers}, got {view_weights_from}")
+        if heatmap_window < 1 or heatmap_window % 2 == 0:
+            raise ValueError(f"heatmap_window must be odd and >= 1, got {heatmap_window}")
+        if query_init == "proposals" and not 0 < num_proposals <= num_queries:
+            raise ValueError(
+                f"query_init='proposals' needs 0 < num_proposals <= num_queries ({num_queries}), got {num_proposals}"
+            )
+        if proposal_copies < 1 or proposal_jitter < 0:
+            raise ValueError(
+                f"proposal_copies must be >= 1 and proposal_jitter >= 0, got {proposal_copies}, {proposal_jitter}"
+            )
+        known = set(ProposalSettings.__dataclass_fields__)
+        unknown = sorted(set(proposal_settings or {}) - known)
+        if unknown:
+            raise ValueError(f"proposal_settings: unknown key(s) {unknown}; the settings are {sorted(known)}")
+        self.proposal_settings = ProposalSettings(**dict(proposal_settings or {}))
+        self.view_weights, self.view_weights_from = view_weights, int(view_weights_from)
+        self.heatmap_window = int(heatmap_window)
+        self.num_proposals, self.proposal_copies = int(num_proposals), int(proposal_copies)
+        self.proposal_jitter = float(proposal_jitter)
         if str(backbone_precision) not in BACKBONE_PRECISIONS:
             raise ValueError(f"backbone_precision must be one of {BACKBONE_PRECISIONS}, got '{backbone_precision}'")
         self.backbone_precision = str(backbone_precision)
@@ -155,6 +206,7 @@ class MVGFormer(nn.Module):
             sampling_radius=sampling_radius,
             triangulation=triangulation,
             projection=projection,
+            view_weights=view_weights,
         )
         self.share_layers = share_layers
         self.layers = nn.ModuleList([layer] if share_layers else [copy.deepcopy(layer) for _ in range(num_layers)])
@@ -165,12 +217,19 @@ class MVGFormer(nn.Module):
         if query_flow not in QUERY_FLOWS:
             raise ValueError(f"query_flow must be one of {QUERY_FLOWS}, got '{query_flow}'")
         self.query_flow = query_flow
+        self.register_buffer("prior_pose", mean_pose(), persistent=False)
+
+    @property
+    def needs_heatmaps(self) -> bool:
+        """Whether a forward reads the backbone's joint heatmaps (a proposal or heatmap lever)."""
+        return self.query_init == "proposals" or (self.view_weights != "learned" and self.view_weights_from < self.N)
 
     # ------------------------------------------------------------------ inputs
-    def features(self, images: Tensor) -> List[Tensor]:
-        """images (B, V, 3, H, W) -> per level (B * V, C, H_l, W_l), view-major per sample."""
+    def encode(self, images: Tensor) -> Encoded:
+        """images (B, V, 3, H, W) -> the decoder's levels (per level (B * V, C, H_l, W_l),
+        view-major per sample) and, where a lever reads them, the heatmaps (B, V, J, H_h, W_h)."""
         flat = images.flatten(0, 1)  # (B * V, 3, H, W)
-        want_heatmaps = HEATMAPS in self.feature_levels
+        want_heatmaps = HEATMAPS in self.feature_levels or self.needs_heatmaps
         if not self.backbone.frozen:
             feats, hm = self.backbone(flat, heatmaps=want_heatmaps)
         else:  # no gradient: channels-last (and optionally bf16) inference
@@ -182,10 +241,17 @@ class MVGFormer(nn.Module):
                 feats, hm = self.backbone(flat.contiguous(memory_format=torch.channels_last), heatmaps=want_heatmaps)
             feats = [f.to(images.dtype).contiguous() for f in feats]
             hm = hm.to(images.dtype).contiguous() if hm is not None else None
-        return [proj(hm if i == HEATMAPS else feats[i]) for proj, i in zip(self.input_proj, self.feature_levels)]
+        levels = [proj(hm if i == HEATMAPS else feats[i]) for proj, i in zip(self.input_proj, self.feature_levels)]
+        heatmaps = hm.view(*images.shape[:2], *hm.shape[1:]) if hm is not None and self.needs_heatmaps else None
+        return Encoded(levels=levels, heatmaps=heatmaps)  # heatmaps (B, V, J, H_h, W_h)
 
-    def initial_anchors(self, batch: Dict[str, Tensor]) -> Tensor:
-        """(B, Q, J, 3) initial 3D queries in mm."""
+    def features(self, images: Tensor) -> List[Tensor]:
+        """images (B, V, 3, H, W) -> per level (B * V, C, H_l, W_l), view-major per sample."""
+        return self.encode(images).levels
+
+    def initial_anchors(self, batch: Dict[str, Tensor], encoded: Optional[Encoded] = None) -> Tensor:
+        """(B, Q, J, 3) initial 3D queries in mm, never carrying gradients (``encoded``: the
+        forward's backbone outputs, which ``query_init=proposals`` reads; computed if None)."""
         B = batch["images"].shape[0]
         center = batch.get("space_center", self.space_center.expand(B, 3)).float()
         size = batch.get("space_size", self.space_size.expand(B, 3)).float()
@@ -199,7 +265,25 @@ class MVGFormer(nn.Module):
             return grid
         if self.query_init == "gt_noise":
             return noisy_gt_anchors(self.Q, batch["poses_3d"].float(), batch["person_valid"], self.gt_noise_sigma, grid)
+        if self.query_init == "proposals":
+            found = self.proposals(batch, encoded)
+            copies = self.proposal_copies if self.training else 1
+            return proposal_anchors(
+                grid, found.poses, found.valid, found.scores, self.num_proposals, copies, self.proposal_jitter
+            )
         return grid
+
+    @torch.no_grad()
+    def proposals(self, batch: Dict[str, Tensor], encoded: Optional[Encoded] = None):
+        """The learning-free pipeline's poses on this batch (:class:`~mvgformer.proposals.Proposals`)."""
+        images = batch["images"]
+        if encoded is None or encoded.heatmaps is None:
+            _, hm = self.backbone(images.flatten(0, 1), heatmaps=True)  # (B*V, J, H_h, W_h)
+            heatmaps = hm.view(*images.shape[:2], *hm.shape[1:])
+        else:
+            heatmaps = encoded.heatmaps
+        H, W = images.shape[-2:]
+        return propose(heatmaps.float(), batch, (W, H), self.proposal_settings, self.prior_pose)
 
     # ------------------------------------------------------------------ forward
     def forward(
@@ -207,6 +291,7 @@ class MVGFormer(nn.Module):
         batch: Dict[str, Tensor],
         pairs: Optional[List[Tuple[Tensor, Tensor]]] = None,
         anchors: Optional[Tensor] = None,
+        encoded: Optional[Encoded] = None,
     ) -> NetworkOutput:
         """Run the network.
 
@@ -218,6 +303,8 @@ class MVGFormer(nn.Module):
             anchors: (B, Q, J, 3) initial queries; default :meth:`initial_anchors` (training
                 passes the anchors its assignment was made on, so a random ``query_init``
                 such as ``gt_noise`` is drawn once).
+            encoded: the backbone's outputs on ``batch["images"]`` (:meth:`encode`), when the
+                caller computed them already (training computes them once for the anchors too).
         Returns:
             a :class:`~mvgformer.model.outputs.NetworkOutput`: per layer ``poses_3d``
             (B, Q, J, 3), ``scores`` (B, Q), ``logits`` (B, Q, 2), ``poses_2d`` (B, V, Q, J, 2),
@@ -231,8 +318,13 @@ class MVGFormer(nn.Module):
         dev = images.device
         cams = {k: batch[k] for k in CAMERA_KEYS}
         # shared by all layers; rows (channels-last) only for gather sampling (no gradients)
-        feats = [as_rows(f, rows=not torch.is_grad_enabled()) for f in self.features(images)]
-        anchors = self.initial_anchors(batch) if anchors is None else anchors
+        encoded = self.encode(images) if encoded is None else encoded
+        feats = [as_rows(f, rows=not torch.is_grad_enabled()) for f in encoded.levels]
+        anchors = (self.initial_anchors(batch, encoded) if anchors is None else anchors).detach()
+        evidence = None
+        if encoded.heatmaps is not None and self.view_weights != "learned":
+            evidence = heatmap_evidence(encoded.heatmaps, self.heatmap_window)  # (B, V, J, H_h, W_h)
+        heat_stride = W / evidence.shape[-1] if evidence is not None else 4.0
         pos, tgt = self.query_embed()  # (Q * J, C) each
         pos = pos.unsqueeze(0).expand(B, -1, -1)
         tgt_full = tgt.unsqueeze(0).expand(B, -1, -1).contiguous()
@@ -276,6 +368,8 @@ class MVGFormer(nn.Module):
                 refine_idx,
                 refine_above=self.filter_threshold if filtering else None,
                 zero_unrefined=official_flow,
+                heat_evidence=evidence if l >= self.view_weights_from else None,
+                heat_stride=heat_stride,
             )
             tgt_full = tgt_full.scatter(1, pts.unsqueeze(-1).expand(-1, -1, C), res.tgt)
             ref_full = ref_full.scatter(1, pts.unsqueeze(-1).expand(-1, -1, 3), res.ref)

@@ -8,7 +8,8 @@ attention query in every layer, never updated) and an appearance half (updated b
 
 Geometry (section 1.2): the published mean pose on a ground grid of ceil(sqrt(Q)) anchors per
 side over the capture space (``grid``); external 3D predictions (``refine``); or ground truth
-plus Gaussian noise of ``sigma`` mm (``gt_noise``, the denoise ablation).
+plus Gaussian noise of ``sigma`` mm (``gt_noise``, the denoise ablation); or the learning-free
+pipeline's poses in the first slots, the grid in the rest (``proposals``).
 """
 
 from __future__ import annotations
@@ -82,6 +83,47 @@ def noisy_gt_anchors(
     noise = torch.randn(base.shape, generator=generator, dtype=base.dtype, device=base.device) * sigma
     has_gt = gt_valid.any(1)[:, None, None, None]
     return torch.where(has_gt, base + noise, fallback)
+
+
+def proposal_anchors(
+    grid: Tensor,
+    poses: Tensor,
+    valid: Tensor,
+    scores: Tensor,
+    slots: int,
+    copies: int = 1,
+    jitter: float = 0.0,
+    generator: Optional[torch.Generator] = None,
+) -> Tensor:
+    """The grid with its first ``slots`` queries replaced by proposals, best-scoring first.
+
+    Slot ``s < min(slots, n * copies)`` (``n`` the sample's valid proposals) takes proposal
+    ``s mod n`` in score order; the copies after the first (``s >= n``) are shifted as a whole
+    by N(0, ``jitter``) mm per axis. The other slots keep their grid anchors, so a frame without
+    proposals gets the grid; the query count stays ``Q``.
+
+    Args:
+        grid: (B, Q, J, 3) mm. poses: (B, K, J, 3) mm. valid, scores: (B, K).
+        slots: the query slots proposals may fill (<= Q). copies: slots per proposal.
+        jitter: std of the copies' shift, mm.
+    Returns:
+        (B, Q, J, 3) mm, detached.
+    """
+    B, Q = grid.shape[:2]
+    slots = min(int(slots), Q)
+    rank = torch.where(valid, scores.float(), torch.full_like(scores.float(), -float("inf")))
+    order = torch.argsort(rank, dim=1, descending=True, stable=True)  # (B, K) valid first, by score
+    n = valid.sum(1, keepdim=True)  # (B, 1)
+    s = torch.arange(slots, device=grid.device).unsqueeze(0)  # (1, S)
+    filled = s < n * copies  # (B, S)
+    pick = order.gather(1, s.remainder(n.clamp(min=1)).expand(B, -1))  # (B, S) proposal ids
+    chosen = poses.detach().gather(1, pick[..., None, None].expand(-1, -1, *poses.shape[2:])).to(grid.dtype)
+    if jitter > 0:
+        shift = torch.randn(B, slots, 1, 3, generator=generator, dtype=grid.dtype, device=grid.device) * jitter
+        chosen = chosen + shift * (s >= n).to(grid.dtype)[..., None, None]  # copies after the first
+    out = grid.detach().clone()
+    out[:, :slots] = torch.where(filled[..., None, None], chosen, out[:, :slots])
+    return out
 
 
 class QueryEmbedding(nn.Module):

@@ -13,10 +13,10 @@ from typing import Dict, Tuple
 import torch
 from torch import Tensor
 
-from ..geometry import triangulate, undistort_points
-from ..geometry.camera_batch import CameraBatch
-from ..geometry.projection import apply_intrinsics, distort_normalized, world_to_camera
-from ..geometry.triangulation import triangulate_unnormalized_svd
+from .camera_batch import CameraBatch
+from .projection import apply_intrinsics, distort_normalized, world_to_camera
+from .triangulation import triangulate, triangulate_unnormalized_svd
+from .undistort import undistort_points
 
 Cameras = Dict[str, Tensor]
 
@@ -104,3 +104,50 @@ def triangulate_from_views(
         if method == "official":
             return triangulate_unnormalized_svd(uv, camera.projection_matrices(), weights.to(dtype))
         return triangulate(uv, camera.projection_matrices(), weights.to(dtype))
+
+
+VIEW_WEIGHTS = ("learned", "heatmap", "product", "gated")
+HEAT_FLOOR = 1e-3  # heatmap evidence below this counts as this (no view's weight is exactly 0)
+
+
+def view_weights(
+    mode: str,
+    logits: Tensor | None = None,
+    heat: Tensor | None = None,
+    heat_gain: Tensor | float = 1.0,
+    present: Tensor | None = None,
+) -> Tensor:
+    """Per-view triangulation weights of each point: a distribution over the views (dim 1).
+
+    Args:
+        mode: ``learned`` (the published softmax over views of a learned confidence logit),
+            ``heatmap`` (the joint's heatmap evidence at its 2D point, normalised over views),
+            ``product`` (their product, renormalised: ``softmax(logit + log h)``) or ``gated``
+            (``softmax(logit + a * log h)``, ``a`` = ``heat_gain``, learned by the decoder).
+        logits: (B, V, L) confidence logits (all modes but ``heatmap``).
+        heat: (B, V, L) non-negative heatmap values (all modes but ``learned``), floored at
+            :data:`HEAT_FLOOR`.
+        heat_gain: a scalar (tensor) for ``gated``.
+        present: (B, V, L) bool, the views that have a 2D point at all (the baseline's
+            candidates); the others get weight 0. None: every view has one (the decoder).
+    Returns:
+        (B, V, L) weights >= 0 summing to 1 over the views (0 everywhere where no view is present).
+    """
+    if mode not in VIEW_WEIGHTS:
+        raise ValueError(f"view_weights must be one of {VIEW_WEIGHTS}, got '{mode}'")
+    if mode != "learned" and heat is None:
+        raise ValueError(f"view_weights='{mode}' needs the heatmap evidence (heat)")
+    if mode != "heatmap" and logits is None:
+        raise ValueError(f"view_weights='{mode}' needs the learned confidence logits")
+    if mode == "learned":
+        z = logits
+    else:
+        log_heat = heat.clamp(min=HEAT_FLOOR).log()  # (B, V, L)
+        if mode == "heatmap":
+            z = log_heat  # softmax: h / sum_v h
+        else:
+            z = logits + (log_heat if mode == "product" else heat_gain * log_heat)
+    if present is None:
+        return z.softmax(dim=1)
+    w = z.masked_fill(~present, -float("inf")).softmax(dim=1)
+    return torch.nan_to_num(w, nan=0.0)  # no view present: all 0

@@ -3,7 +3,7 @@
 import numpy as np
 import torch
 
-from mvgformer.baseline import heatmap_peaks
+from mvgformer.proposals import heatmap_peaks
 
 
 def _gauss(h, w, centres, sigma=2.0, amp=None):

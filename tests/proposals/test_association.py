@@ -4,9 +4,9 @@ import cv2
 import numpy as np
 import torch
 
-from mvgformer.baseline import associate, group_persons, tree_order
 from mvgformer.geometry import PANOPTIC15, load_rig, stack_cameras
 from mvgformer.model import mean_pose
+from mvgformer.proposals import associate, group_persons, tree_order
 
 CMU0 = ["00_03", "00_06", "00_12", "00_13", "00_23"]
 W, H = 320, 192
@@ -91,7 +91,7 @@ def test_single_view_point_is_not_triangulated():
 
 
 def test_group_persons_recovers_two_people_and_fills_missing():
-    from mvgformer.baseline.association import JointPoints
+    from mvgformer.proposals.association import JointPoints
 
     mp = mean_pose().double()
     J = mp.shape[0]

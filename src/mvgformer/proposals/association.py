@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from ..model.geometry_module import project_to_views, triangulate_from_views
+from ..geometry.network_views import project_to_views, triangulate_from_views, view_weights
 
 
 @dataclass
@@ -62,46 +62,52 @@ def associate(
     hb_v = vb[:, None].expand(-1, M * M).flatten()
     ha_m = ma[None].expand(len(va), -1).flatten()
     hb_m = mb[None].expand(len(va), -1).flatten()
-    H = ha_v.numel()
     ok = valid[ha_v, :, ha_m] & valid[hb_v, :, hb_m]  # (H, J)
+    # only the hypotheses of two valid candidates are computed: N of them, in (h, j) order
+    hyp_h, hyp_j = ok.nonzero().unbind(1)  # (N,), (N,)
+    N = hyp_h.numel()
+    nid = torch.arange(N)
+    av, bv, am, bm = ha_v[hyp_h], hb_v[hyp_h], ha_m[hyp_h], hb_m[hyp_h]  # (N,) each
     # two-view triangulation of every hypothesis: weights one-hot on its two views
-    pts = torch.zeros(V, H, J, 2, dtype=uv.dtype)
-    w = torch.zeros(V, H, J, dtype=uv.dtype)
-    hid = torch.arange(H)
-    pts[ha_v, hid] = uv[ha_v, :, ha_m]
-    pts[hb_v, hid] = uv[hb_v, :, hb_m]
-    w[ha_v, hid] = ok.to(uv.dtype)
-    w[hb_v, hid] = ok.to(uv.dtype)
-    X, tri_ok = triangulate_from_views(pts.flatten(1, 2)[None], w.flatten(1, 2)[None], cams, undistort_iterations)
-    X, tri_ok = X[0], tri_ok[0] & ok.flatten()  # (H*J, 3), (H*J,)
-    r, inside = project_to_views(X[None], cams, net_size)  # (1, V, H*J, 2), (1, V, H*J)
-    proj = (r[0] * torch.tensor(net_size, dtype=r.dtype)).view(V, H, J, 2)
-    inside = inside[0].view(V, H, J)
-    d = (proj[:, :, :, None] - uv[:, None]).norm(dim=-1)  # (V, H, J, M)
-    d = torch.where(valid[:, None], d, torch.full_like(d, float("inf")))
-    dmin, nearest = d.min(-1)  # (V, H, J)
-    support = (dmin < max_px) & inside & tri_ok.view(1, H, J)
+    pts = torch.zeros(V, N, 2, dtype=uv.dtype)
+    w = torch.zeros(V, N, dtype=uv.dtype)
+    pts[av, nid] = uv[av, hyp_j, am]
+    pts[bv, nid] = uv[bv, hyp_j, bm]
+    w[av, nid] = 1.0
+    w[bv, nid] = 1.0
+    X, tri_ok = triangulate_from_views(pts[None], w[None], cams, undistort_iterations)
+    X, tri_ok = X[0], tri_ok[0]  # (N, 3), (N,)
+    r, inside = project_to_views(X[None], cams, net_size)  # (1, V, N, 2), (1, V, N)
+    proj = r[0] * torch.tensor(net_size, dtype=r.dtype)  # (V, N, 2)
+    cand = uv[:, hyp_j]  # (V, N, M, 2) the candidates of each hypothesis' joint
+    d = (proj[:, :, None] - cand).norm(dim=-1)  # (V, N, M)
+    d = torch.where(valid[:, hyp_j], d, torch.full_like(d, float("inf")))
+    dmin, nearest = d.min(-1)  # (V, N)
+    support = (dmin < max_px) & inside[0] & tri_ok[None]
     # the generating candidates must support their own hypothesis (epipolar consistency)
-    own = support[ha_v, hid] & support[hb_v, hid]  # (H, J)
+    own = support[av, nid] & support[bv, nid]  # (N,)
     support = support & own[None]
 
     # greedy acceptance per joint type (numpy: a scalar loop over the supported hypotheses)
-    support_np, nearest_np = support.numpy(), nearest.numpy()  # (V, H, J)
+    support_np, nearest_np = support.numpy(), nearest.numpy()  # (V, N)
     score_np = score.numpy()  # (V, J, M)
-    ha_v_np, hb_v_np, ha_m_np, hb_m_np = ha_v.numpy(), hb_v.numpy(), ha_m.numpy(), hb_m.numpy()
+    hyp_j_np = hyp_j.numpy()
+    av_np, bv_np, am_np, bm_np = av.numpy(), bv.numpy(), am.numpy(), bm.numpy()
     accepted = []  # (joint, views, candidates) of every accepted point
     for j in range(J):
-        sup_j, near_j = support_np[:, :, j], nearest_np[:, :, j]  # (V, H)
-        count = sup_j.sum(0)  # (H,)
+        mine = np.nonzero(hyp_j_np == j)[0]  # this joint's hypotheses, in ascending h
+        sup_j, near_j = support_np[:, mine], nearest_np[:, mine]  # (V, N_j)
+        count = sup_j.sum(0)  # (N_j,)
         cand_score = np.where(sup_j, np.take_along_axis(score_np[:, j], near_j, axis=1), 0.0).sum(0)
         used = np.zeros((V, M), dtype=bool)
-        for h in np.argsort(-(count * 1e3 + cand_score), kind="stable"):
-            if count[h] < min_views:
+        for i in np.argsort(-(count * 1e3 + cand_score), kind="stable"):
+            if count[i] < min_views:
                 break
-            if used[ha_v_np[h], ha_m_np[h]] or used[hb_v_np[h], hb_m_np[h]]:
+            n = mine[i]  # its index among the N hypotheses
+            if used[av_np[n], am_np[n]] or used[bv_np[n], bm_np[n]]:
                 continue
-            views = np.nonzero(sup_j[:, h])[0]
-            cands = near_j[views, h]
+            views = np.nonzero(sup_j[:, i])[0]
+            cands = near_j[views, i]
             free = ~used[views, cands]
             views, cands = views[free], cands[free]
             if views.size < min_views:
@@ -118,7 +124,9 @@ def associate(
         views_t, cands_t = torch.from_numpy(views), torch.from_numpy(cands)
         p2[views_t, k] = uv[views_t, j, cands_t]
         wk[views_t, k] = score[views_t, j, cands_t]
-    Xk, okk = triangulate_from_views(p2[None], wk[None], cams, undistort_iterations)
+    # the fusion the decoder's view_weights=heatmap uses: each view weighted by its heatmap value
+    fused = view_weights("heatmap", heat=wk[None], present=wk[None] > 0)  # (1, V, n)
+    Xk, okk = triangulate_from_views(p2[None], fused, cams, undistort_iterations)
     Xk, okk = Xk[0, :n], okk[0, :n]
     nviews = (wk[:, :n] > 0).sum(0)
     sk = wk[:, :n].sum(0) / nviews.clamp(min=1)
