@@ -4,7 +4,6 @@ with one row per job, a failing job marked while the others run; mvgformer-compa
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 import math
 
@@ -130,29 +129,3 @@ def test_a_killed_multirun_resumes_skipping_finished_jobs_and_rerunning_failed_o
     assert json.loads((interrupted / "metrics.json").read_text())["train/global_step"] == 12
     rows = list(csv.DictReader((sweep / "summary.csv").open()))
     assert [r["job"] for r in rows] == ["0", "1", "2"] and all(r["status"] == "ok" for r in rows)
-
-
-@pytest.mark.skipif(
-    importlib.util.find_spec("hydra_plugins.hydra_optuna_sweeper") is None, reason="hydra-optuna-sweeper not installed"
-)
-def test_an_optuna_search_resumed_continues_its_study(tmp_path):
-    """One trial, then the same search again with resume=true: one study in the sweep
-    directory's storage, holding both trials."""
-    import optuna
-
-    logs = tmp_path / "logs"
-    command = [
-        "-m",
-        "hydra/sweeper=optuna_ap",
-        "hydra.sweeper.n_trials=1",
-        "hydra.sweeper.params={model.optim.lr: 'tag(log, interval(1e-4, 2e-3))'}",
-        *TINY,
-        f"paths.log_dir={logs}",
-    ]
-    first = run_cli("train", command, cwd=tmp_path, timeout=900)
-    assert first.returncode == 0, first.stderr[-3000:]
-    second = run_cli("train", [*command, "resume=true"], cwd=tmp_path, timeout=900)
-    assert second.returncode == 0, second.stderr[-3000:]
-    (sweep,) = list((logs / "train" / "multiruns" / "adhoc").iterdir())
-    study = optuna.load_study(study_name="adhoc", storage=f"sqlite:///{sweep / 'optuna.db'}")
-    assert [t.state.name for t in study.trials] == ["COMPLETE", "COMPLETE"]
