@@ -1,15 +1,19 @@
 # Rig-randomized synthetic data (mvgformer.data.AnyRigDataset): every training frame draws its
 # own rig of 3-10 random virtual cameras around its own capture space (3-12 m a side, anywhere
 # within 5 m of the origin, the cameras' arc starting at a random yaw), with the people anywhere
-# in it. No camera of the packaged Panoptic, Shelf or Campus rigs is used, so every set of the
-# generalization suite, the example user rig and a rig of your own are unseen. Each sample
-# carries its capture space (space_center / space_size) and the query grid fills it.
+# in it. No camera of the packaged Panoptic, Shelf or Campus rigs is drawn (one within 100 mm
+# and 2 deg of such a camera is drawn again), and random draws never repeat a given rig, so the
+# decoder never sees a rig of the generalization suite or one of your own (the packaged
+# backbone was pre-trained on views of the packaged cameras, docs/platform.md). Each sample carries its
+# capture space (space_center / space_size) and the query grid fills it. A frame depends on
+# (seed, index) alone; sets of different seeds never share a room (room seeds 2^62 + s 2^32 + k).
 #
 #   mvgformer-train data=synthetic_anyrig                  validate / test on 50 frames of unseen random rigs
 #   mvgformer-train experiment=anyrig                      the recipe of the packaged MVGFormer
 #
-# Views per frame vary: the DataModule groups frames by count (one count per global batch,
-# served in order; docs/design.md), so any batch_size works.
+# Views per frame vary: the DataModule batches frames of one count together
+# (mvgformer.data.grouped_batches, each process its own share), so any batch_size and
+# eval_batch_size works; an epoch has up to one short batch per view count.
 _target_: mvgformer.data.MultiViewDataModule
 _recursive_: false
 

@@ -1,11 +1,13 @@
 """The rig-randomized dataset: unseen cameras that see their space, people inside it, varying
-views, random world yaw and origin, determinism, and batching by view count.
+views, random world yaw and origin, frames deterministic in (seed, index) alone whatever the
+batch size or process count, room seeds that never collide, and batching by view count.
 
 Projections are checked with OpenCV's ``projectPoints`` (an independent implementation), the
-capture-space rule against hand-computed boxes."""
+capture-space rule against hand-computed boxes, camera poses with numpy."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import cv2
@@ -37,27 +39,91 @@ def _project(cam, points):
     return uv.reshape(-1, 2), depth
 
 
+def _axis(cam):
+    """The optical axis in world coordinates: the camera's +z, R^T (0, 0, 1)."""
+    return cam.R.T @ np.array([0.0, 0.0, 1.0])
+
+
+def _same_camera(a, b, mm=100.0, deg=2.0):
+    """Whether ``a`` stands where ``b`` stands (centre within ``mm``) looking the same way (``deg``)."""
+    cos = float(_axis(a) @ _axis(b))
+    return np.linalg.norm(a.position - b.position) < mm and cos > math.cos(math.radians(deg))
+
+
+def _moved(cam, dx_mm=0.0, yaw_deg=0.0, pitch_deg=0.0):
+    """``cam`` moved by ``dx_mm`` along world x, turned by ``yaw_deg`` about the world vertical
+    and ``pitch_deg`` about its own x axis, around its centre."""
+    a, b = math.radians(yaw_deg), math.radians(pitch_deg)
+    yaw = np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]])
+    pitch = np.array([[1.0, 0.0, 0.0], [0.0, math.cos(b), -math.sin(b)], [0.0, math.sin(b), math.cos(b)]])
+    R = pitch @ cam.R @ yaw.T
+    return dataclasses.replace(cam, R=R, t=-R @ (cam.position + np.array([dx_mm, 0.0, 0.0])))
+
+
 def test_no_camera_is_one_of_a_packaged_rig(frames):
     packaged = [c for name in available_rigs() for c in load_rig(name).cameras]
-    centres = np.array([c.position for c in packaged])
+    assert len(packaged) == 31 + 5 + 3
     for frame in frames:
         for cam in frame.cameras:
-            assert np.linalg.norm(centres - cam.position, axis=1).min() > 50.0
-            assert not any(np.allclose(cam.K, p.K) and np.allclose(cam.R, p.R, atol=1e-3) for p in packaged)
+            assert not any(_same_camera(cam, p) for p in packaged), cam.name
+    # the criterion catches a copy of a packaged camera, even a slightly moved and turned one
+    assert all(_same_camera(_moved(p, 40.0, 0.5, 0.5), p) for p in packaged)
+    assert not any(_same_camera(_moved(p, 1000.0), p) for p in packaged)
+
+
+def test_a_camera_that_duplicates_an_excluded_one_is_drawn_again():
+    from mvgformer.data.synthetic.anyrig import packaged_twin, sample_anyrig
+
+    packaged = {f"{n}/{c.name}": c for n in available_rigs() for c in load_rig(n).cameras}
+    for name, cam in packaged.items():  # the generator's default exclusion: every packaged camera
+        assert packaged_twin(_moved(cam, 40.0, 0.5)) == name
+        assert packaged_twin(_moved(cam, 1000.0)) is None and packaged_twin(_moved(cam, yaw_deg=10.0)) is None
+    # a rig drawn with its own first draw excluded: every camera is drawn again, away from it
+    first, _ = sample_anyrig(np.random.default_rng(11), 6)
+    again, _ = sample_anyrig(np.random.default_rng(11), 6, exclude=first.cameras)
+    for cam in again.cameras:
+        assert not any(_same_camera(cam, f) for f in first.cameras), cam.name
+    same, _ = sample_anyrig(np.random.default_rng(11), 6)  # the exclusion is all that changed
+    assert all(np.allclose(a.R, b.R) and np.allclose(a.t, b.t) for a, b in zip(first.cameras, same.cameras))
+
+
+def _people_volume(frame):
+    """(7 x 7 x 3, 3) points where the people are: their floor area at 0, 0.9 and 1.8 m."""
+    x0, x1, y0, y1 = frame.area.bounds
+    gx, gy, gz = np.meshgrid(np.linspace(x0, x1, 7), np.linspace(y0, y1, 7), [0.0, 900.0, 1800.0])
+    return np.stack([gx.ravel(), gy.ravel(), gz.ravel()], 1)
+
+
+def _coverage(cam, frame):
+    """(fraction of the people volume inside the image, the area centre's offset from the image
+    centre in half-widths / half-heights, the larger of the two; 9 behind the camera)."""
+    w, h = cam.image_size
+    uv, depth = _project(cam, _people_volume(frame))
+    inside = (depth > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
+    x0, x1, y0, y1 = frame.area.bounds
+    c, d = _project(cam, np.array([[(x0 + x1) / 2, (y0 + y1) / 2, 900.0]]))
+    offset = max(abs(c[0, 0] - w / 2) / (w / 2), abs(c[0, 1] - h / 2) / (h / 2)) if d[0] > 0 else 9.0
+    return float(inside.mean()), float(offset)
+
+
+def _sees_the_space(cam, frame) -> bool:
+    """The people area's centre in the central half of the image and >= 2/3 of the volume inside."""
+    seen, offset = _coverage(cam, frame)
+    return offset < 0.5 and seen >= 2 / 3
 
 
 def test_every_camera_sees_the_capture_space(frames):
+    # measured on 1913 cameras of seed 3: seen >= 0.71 (median 0.99), offset <= 0.33
+    seen = []
     for frame in frames:
-        (cx, cy, _), (sx, sy, _) = frame.space.center, frame.space.size
-        gx, gy = np.meshgrid(np.linspace(cx - sx / 2, cx + sx / 2, 9), np.linspace(cy - sy / 2, cy + sy / 2, 9))
-        floor = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, 1000.0)], 1)
         for cam in frame.cameras:
-            uv, depth = _project(cam, np.array([[cx, cy, 1000.0]]))
-            w, h = cam.image_size
-            assert depth[0] > 0 and 0 <= uv[0, 0] < w and 0 <= uv[0, 1] < h, (frame.rig.name, cam.name)
-            uv, depth = _project(cam, floor)
-            inside = (depth > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
-            assert inside.mean() >= 0.5, (cam.name, inside.mean())
+            assert _sees_the_space(cam, frame), (cam.name, _coverage(cam, frame))
+            seen.append(_coverage(cam, frame)[0])
+    assert np.median(seen) >= 0.95 and np.mean(np.array(seen) >= 0.9) >= 0.8
+    # a camera pointed wrongly fails: turned 30 deg sideways, or 20 deg up or down
+    for turn in ({"yaw_deg": 30.0}, {"pitch_deg": 20.0}, {"pitch_deg": -20.0}):
+        failed = [not _sees_the_space(_moved(cam, **turn), f) for f in frames for cam in f.cameras]
+        assert np.mean(failed) > 0.75, (turn, np.mean(failed))
 
 
 def test_spaces_are_3_to_12_m_and_people_stand_inside(dataset, frames):
@@ -109,26 +175,106 @@ def test_the_sample_space_is_the_people_space_of_its_area(frames):
         assert frame.space.center[2] == 800.0 and frame.space.size[2] == 2000.0
 
 
-def test_view_counts_are_grouped_per_block_and_mixed_batches_refused():
-    ds = AnyRigDataset(num_frames=64, seed=2, input_size=(96, 64), views_block=4)
+def test_mixed_view_counts_are_refused():
+    ds = AnyRigDataset(num_frames=64, seed=2, input_size=(96, 64))
     counts = [ds.num_views(i) for i in range(64)]
-    assert all(len(set(counts[b : b + 4])) == 1 for b in range(0, 64, 4))
     assert len(set(counts)) > 1
     mixed = next(i for i in range(63) if counts[i] != counts[i + 1])
     with pytest.raises(ValueError, match="views"):
         collate_samples([ds[mixed], ds[mixed + 1]])
 
 
-def test_the_datamodule_serves_one_view_count_per_batch():
-    dm = MultiViewDataModule(
-        train={"_target_": "mvgformer.data.AnyRigDataset", "num_frames": 12, "seed": 4, "input_size": [96, 64]},
-        batch_size=3,
-        num_workers=0,
-    )
+# two rooms: the room textures are the slow part of a first frame
+ANYRIG_SPEC = {
+    "_target_": "mvgformer.data.AnyRigDataset",
+    "num_frames": 8,
+    "seed": 1,
+    "rooms": 2,
+    "input_size": [64, 40],
+}
+
+
+def _served(loader):
+    """{frame index: (views, K, t, poses_3d)} of every frame a loader serves (batches of one count)."""
+    out = {}
+    for batch in loader:
+        assert batch["images"].shape[1] == batch["K"].shape[1]
+        for b, index in enumerate(batch["frame_index"].tolist()):
+            out[index] = (batch["images"].shape[1], batch["K"][b], batch["t"][b], batch["poses_3d"][b])
+    return out
+
+
+def _same_frames(a, b):
+    assert a.keys() == b.keys()
+    for i in a:
+        assert a[i][0] == b[i][0], (i, a[i][0], b[i][0])
+        assert torch.allclose(a[i][1], b[i][1]) and torch.allclose(a[i][2], b[i][2]), i
+        p, q = a[i][3], b[i][3]
+        n = min(len(p), len(q))  # person padding differs with the batch
+        assert torch.allclose(p[:n], q[:n]) and not p[n:].any() and not q[n:].any(), i
+
+
+def test_a_frame_depends_on_seed_and_index_alone_not_on_the_batch_size():
+    # seed 1, index 1 had 10 views with views_block=1 and 5 with views_block=4
+    ds = AnyRigDataset(**{k: v for k, v in ANYRIG_SPEC.items() if k != "_target_"})
+    direct = {i: (len(ds.frame(i).cameras), ds[i]["K"], ds[i]["t"], ds[i]["poses_3d"]) for i in range(8)}
+    for batch_size in (1, 2, 4):
+        dm = MultiViewDataModule(train=ANYRIG_SPEC, batch_size=batch_size, num_workers=0, shuffle=False)
+        dm.setup("fit")
+        _same_frames(direct, _served(dm.train_dataloader()))
+
+
+def test_a_frame_depends_on_seed_and_index_alone_not_on_the_process_count():
+    from lightning.fabric.utilities.data import _replace_dunder_methods
+    from lightning.pytorch.utilities.data import _update_dataloader
+    from torch.utils.data import BatchSampler, DataLoader
+    from torch.utils.data.distributed import DistributedSampler
+
+    single = MultiViewDataModule(train=ANYRIG_SPEC, batch_size=2, num_workers=0)
+    single.setup("fit")
+    alone = _served(single.train_dataloader())
+    dm = MultiViewDataModule(train=ANYRIG_SPEC, batch_size=2, num_workers=0)
     dm.setup("fit")
-    views = [batch["images"].shape[1] for batch in dm.train_dataloader()]
-    assert len(views) == 4 and dm.train_set.views_block == 3
-    assert [dm.train_set.num_views(3 * k) for k in range(4)] == views
+    with _replace_dunder_methods(DataLoader, "dataset"), _replace_dunder_methods(BatchSampler):
+        loader = dm.train_dataloader()  # as the trainer requests it
+    shares = []
+    for rank in range(2):  # what Lightning's DDP makes of the loader on each of two processes
+        sampler = DistributedSampler(dm.train_set, num_replicas=2, rank=rank, shuffle=True, seed=0)
+        shares.append(_served(_update_dataloader(loader, sampler)))
+    assert set(shares[0]) | set(shares[1]) == set(range(8))
+    for share in shares:
+        _same_frames({i: alone[i] for i in share}, share)
+
+
+def test_evaluation_with_batches_of_two_runs_on_any_rig_frames():
+    import lightning as L
+
+    from mvgformer.tasks.checkpoint import build_module, load_checkpoint
+
+    spec = {**ANYRIG_SPEC, "num_frames": 6, "seed": 0, "input_size": [160, 96]}
+    dm = MultiViewDataModule(eval_sets={"anyrig": spec}, eval_batch_size=2, num_workers=0)
+    dm.setup("test")
+    counts = [dm.eval_datasets["anyrig"].num_views(i) for i in range(6)]
+    assert counts == [6, 5, 7, 4, 6, 5]  # frames 0 and 1 together would mix counts
+    served = [b["frame_index"].tolist() for b in dm.test_dataloader()[0]]
+    assert served == [[0, 4], [1, 5], [2], [3]]  # grouped by count, in order of first frame
+    module = build_module(load_checkpoint("packaged"), ["anyrig"], where="packaged")
+    trainer = L.Trainer(accelerator="cpu", logger=False, enable_progress_bar=False, enable_model_summary=False)
+    metrics = trainer.test(module, datamodule=dm, verbose=False)[0]
+    assert 0.0 <= metrics["test/anyrig/recall500"] <= 1.0
+
+
+def test_room_seeds_of_different_dataset_seeds_never_collide():
+    rooms = 2000  # above 1000 the old 10^7 + 1000 seed + k shared rooms between seeds (7 expected here)
+    sets = {s: AnyRigDataset(num_frames=120, seed=s, rooms=rooms) for s in (0, 1, 2)}
+    used = {s: {ds.frame(i).seed for i in range(120)} for s, ds in sets.items()}
+    assert all(len(u) > 110 for u in used.values())  # ~ 120 distinct rooms each
+    assert not used[0] & used[1] and not used[0] & used[2] and not used[1] & used[2]
+    from mvgformer.data.synthetic.anyrig import room_seed
+
+    every = [room_seed(s, k) for s in range(4) for k in range(rooms)]
+    assert len(set(every)) == len(every) and min(every) > 10**9  # one-to-one, above the evaluation seeds
+    assert room_seed(3, 2**32 - 1) < room_seed(4, 0) < 2**63
 
 
 def test_bad_options_name_the_field():
@@ -140,3 +286,7 @@ def test_bad_options_name_the_field():
         AnyRigDataset(scene={"area": [0, 1, 0, 1]})
     with pytest.raises(ValueError, match="unknown option"):
         AnyRigDataset(scene={"max_poeple": 3})
+    with pytest.raises(ValueError, match="rooms"):
+        AnyRigDataset(rooms=2**32 + 1)
+    with pytest.raises(ValueError, match="seed"):
+        AnyRigDataset(seed=-1)

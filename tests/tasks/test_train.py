@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import torch
 
 from mvgformer.tasks.checkpoint import load_checkpoint, run_config
@@ -201,12 +202,13 @@ def test_a_rig_randomized_run_trains_and_validates_with_varying_views(tmp_path):
     assert cfg.val_set == "anyrig" and cfg.monitor == "val/anyrig/mpjpe"
     train(cfg)
     metrics = read_metrics(tmp_path / "run")
-    assert metrics["train/global_step"] == 4  # 8 frames, batches of 2
+    counts = AnyRigDataset(num_frames=8, views_range=(2, 4)).view_counts()
+    assert len(set(counts.tolist())) > 1  # the batches did differ in views
+    # 8 frames in batches of 2 of one view count each: ceil(n / 2) batches per count
+    assert metrics["train/global_step"] == sum(-(-int(n) // 2) for n in np.unique(counts, return_counts=True)[1])
     # validated and tested on unseen random rigs (an untrained model may match nobody: MPJPE null)
     assert "best/val/anyrig/mpjpe" in metrics and 0.0 <= metrics["test/anyrig/recall500"] <= 1.0
     assert "test/anyrig/ap100" in metrics
-    ds = AnyRigDataset(num_frames=8, views_range=(2, 4), views_block=2)
-    assert len({ds.num_views(i) for i in range(8)}) > 1  # the batches did differ in views
     assert run_config(load_checkpoint(tmp_path / "run" / "checkpoints" / "best.ckpt"))["data"]["train"][
         "_target_"
     ].endswith("AnyRigDataset")

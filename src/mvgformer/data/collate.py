@@ -53,8 +53,8 @@ def collate_samples(samples: Sequence[Dict[str, Any]], max_people: Optional[int]
     if len(views) > 1:
         raise ValueError(
             f"collate_samples: the samples of a batch have {views} views; a batch holds one view count "
-            f"(frames {[s.get('meta', {}).get('frame') for s in samples]}; an AnyRigDataset groups counts "
-            "per views_block frames served in order, see mvgformer.data.synthetic.anyrig)"
+            f"(frames {[s.get('meta', {}).get('frame') for s in samples]}; a set whose views vary per frame "
+            "is batched by mvgformer.data.grouped_batches.ViewCountBatchSampler, as MultiViewDataModule does)"
         )
     counts = [int(s["person_valid"].shape[0]) for s in samples if "person_valid" in s]
     size = max(counts, default=0)

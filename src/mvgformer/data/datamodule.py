@@ -14,7 +14,11 @@ module is cheap and only the sets a stage needs are read. Before a config is ins
 
 Evaluation sets keep their config order: ``val_dataloader()`` / ``test_dataloader()`` return one
 DataLoader per set in that order, and :attr:`eval_set_names` gives the names (the metric
-prefixes ``val/<name>/ap25``). Batches are collated with person padding (:mod:`.collate`).
+prefixes ``val/<name>/ap25``). Batches are collated with person padding (:mod:`.collate`). A
+set whose frames differ in their number of views (it has ``view_counts()``, e.g.
+:class:`~mvgformer.data.AnyRigDataset`) is served in batches of one count
+(:class:`~.grouped_batches.ViewCountBatchSampler`), for training and evaluation alike, each
+process taking its own share of the batches.
 
 **Validation apart from test.** ``val_sets`` maps an evaluation set's name to overrides of its
 config for validation (``{CMU0: {seed: 2000}}``: the same rig and arrangement, other frames), so
@@ -37,6 +41,7 @@ from torch.utils.data import DataLoader, Dataset
 
 from .arrangements import load_arrangement
 from .collate import PadCollate
+from .grouped_batches import ViewCountBatchSampler
 
 DatasetSpec = Union[Dataset, Mapping[str, Any], DictConfig]
 
@@ -107,9 +112,10 @@ class MultiViewDataModule(L.LightningDataModule):
         val_sets: name -> overrides of that evaluation set's config for validation (another
             seed); names not in ``eval_sets`` are an error; sets left out validate on their test
             frames.
-        shuffle: shuffle the training set (not a set whose view count varies per frame, which
-            is served in order in blocks of one count per global batch). pin_memory: None pins when CUDA is available.
-        drop_last: drop the last incomplete training batch.
+        shuffle: shuffle the training set (a set whose view count varies per frame: within each
+            count and the batch order, from the epoch and the seed). pin_memory: None pins when
+            CUDA is available.
+        drop_last: drop the last incomplete training batch (of each view count, for such a set).
     """
 
     def __init__(
@@ -188,14 +194,27 @@ class MultiViewDataModule(L.LightningDataModule):
         return [n for n in self.eval_specs if n not in self.val_overrides]
 
     def _loader(self, dataset: Dataset, batch_size: int, shuffle: bool, drop_last: bool = False) -> DataLoader:
+        counts = getattr(dataset, "view_counts", None)
+        if callable(counts):  # views vary per frame: batches of one count, this process's share
+            trainer = getattr(self, "trainer", None)
+            batches = ViewCountBatchSampler(
+                batch_size=batch_size,
+                drop_last=drop_last,
+                view_counts=counts(),
+                shuffle=shuffle,
+                seed=int(os.environ.get("PL_GLOBAL_SEED", 0)),  # the run's seed (seed_everything)
+                num_replicas=int(getattr(trainer, "world_size", 1) or 1) if trainer is not None else 1,
+                rank=int(getattr(trainer, "global_rank", 0) or 0) if trainer is not None else 0,
+            )
+            loader_args: Dict[str, Any] = {"batch_sampler": batches}
+        else:
+            loader_args = {"batch_size": batch_size, "shuffle": shuffle, "drop_last": drop_last}
         return DataLoader(
             dataset,
-            batch_size=batch_size,
-            shuffle=shuffle,
+            **loader_args,
             num_workers=self.num_workers,
             collate_fn=PadCollate(self.max_people),
             pin_memory=self.pin_memory,
-            drop_last=drop_last,
             persistent_workers=self.num_workers > 0,
         )
 
@@ -204,14 +223,7 @@ class MultiViewDataModule(L.LightningDataModule):
             if self.train_spec is None:
                 raise RuntimeError("MultiViewDataModule: no training set configured (data.train)")
             self.setup("fit")
-        shuffle = self.shuffle
-        if hasattr(self.train_set, "views_block"):
-            # views vary per frame (AnyRigDataset): one count per global batch, served in order
-            trainer = getattr(self, "trainer", None)
-            world = int(getattr(trainer, "world_size", 1) or 1) if trainer is not None else 1
-            self.train_set.views_block = self.batch_size * world
-            shuffle = False
-        return self._loader(self.train_set, self.batch_size, shuffle, self.drop_last)
+        return self._loader(self.train_set, self.batch_size, self.shuffle, self.drop_last)
 
     def eval_dataloaders(self) -> List[DataLoader]:
         """One DataLoader per evaluation set, in :attr:`eval_set_names` order."""

@@ -15,39 +15,97 @@ A decoder that is to serve any camera rig should never see one rig twice. Sample
   :data:`~.viewpoints.VIRTUAL_IMAGE_SIZES`, the principal point within 3 % of the image
   centre, up to +-6 deg of roll and radial distortion (:func:`~.viewpoints.random_camera`);
 - the people: 1 to ``scene.max_people`` anywhere on the floor of the space (300 mm inside its
-  edges), frame ``i`` of the scene seed ``r``, one of ``rooms`` room seeds drawn per frame (the
+  edges), frame ``i`` of the room seed ``r``: one of ``rooms`` room seeds drawn per frame (the
   room's floor and wall textures; they are cached, which halves the time of a frame).
 
-No camera is one of a packaged rig (Panoptic, Shelf, Campus), so every packaged rig, the example
-user rig and any rig a user brings is unseen by a decoder trained on these frames. The sample's
-``space_center`` / ``space_size`` is the capture space (:func:`people_space` of the people
-area), so the query grid fills the room the people are in.
+``V`` comes from ``default_rng([s, 0xB10C, i])`` (:meth:`AnyRigDataset.num_views`), so a frame
+(its cameras, view count, room and people) depends on ``(s, i)`` alone: not on the batch size,
+the number of processes or the order frames are read in.
 
-Views per sample vary. Samples are batched by **grouping by count**: the view count is drawn
-per block of ``views_block`` consecutive indices, and :class:`~mvgformer.data.MultiViewDataModule`
-sets ``views_block`` to the global batch (batch size x processes) and serves the set in order
-(every frame is an independent draw, so order carries no information), so each process's batch
-holds frames of one view count. A batch that mixes counts is refused with the counts named
-(:func:`~mvgformer.data.collate_samples`).
+Room ``k`` of dataset seed ``s`` is the scene seed ``2^62 + s * 2^32 + k`` (:func:`room_seed`):
+one-to-one in ``(s, k)`` for ``0 <= s < 2^29`` and ``k < rooms <= 2^32``, so two any-rig sets
+of different seeds never share a room and its people, whatever ``rooms`` is; and it lies above
+every other synthetic seed (the evaluation sets' 1000 / 2000, the backbone mix's ``1000 k +
+s``), so an any-rig frame never shows the people of an evaluation frame.
+
+No drawn camera is a camera of a packaged rig (Panoptic, Shelf, Campus): a camera whose centre
+lies within :data:`SAME_CAMERA_MM` of a packaged camera's centre while its optical axis is
+within :data:`SAME_CAMERA_DEG` of that camera's axis is drawn again (:func:`packaged_twin`).
+So the decoder trained on these frames never sees a packaged rig; each single test camera is
+only ever approximated by nearby random ones. The sample's ``space_center`` / ``space_size``
+is the capture space (:func:`people_space` of the people area), so the query grid fills the
+room the people are in.
+
+Views per sample vary. Samples are batched by **grouping by count**: the DataModule serves an
+any-rig set through :class:`~mvgformer.data.grouped_batches.ViewCountBatchSampler`, which puts
+only frames of one view count in a batch (:meth:`AnyRigDataset.view_counts`), shuffled per
+epoch from the epoch and the seed, and gives each process a disjoint share of the batches. A
+batch that mixes counts is refused with the counts named (:func:`~mvgformer.data.collate_samples`).
 """
 
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from typing import Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from torch.utils.data import Dataset
 
-from ...geometry import Rig
+from ...geometry import Camera, Rig, available_rigs, load_rig
 from .dataset import SyntheticMultiViewDataset, check_frame_index
 from .renderer import RenderConfig
 from .scene import PEOPLE_MARGIN, SceneConfig, people_space
 from .viewpoints import random_camera
 
 ANYRIG_STREAM = 0xA4121  # the rng stream of the rigs (the scenes use their own seeds)
-VIEWS_STREAM = 0xB10C
-ROOM_SEEDS = 10_000_000  # room seeds: 10^7 + 1000 x dataset seed + k, k < rooms
+VIEWS_STREAM = 0xB10C  # the rng stream of the view counts
+ROOM_BASE = 1 << 62  # room seeds: ROOM_BASE + seed * 2^32 + k (room_seed)
+MAX_SEED = 1 << 29  # dataset seeds 0 <= s < 2^29 keep room seeds below 2^63
+MAX_ROOMS = 1 << 32
+SAME_CAMERA_MM = 100.0  # a drawn camera this close to a packaged one ...
+SAME_CAMERA_DEG = 2.0  # ... and looking the same way within this angle is drawn again
+MAX_REDRAWS = 100
+
+
+def room_seed(seed: int, k: int) -> int:
+    """The scene seed of room ``k`` of the any-rig dataset seed ``seed`` (see the module
+    docstring): ``2^62 + seed * 2^32 + k``, one-to-one in (seed, k)."""
+    seed, k = int(seed), int(k)
+    if not 0 <= seed < MAX_SEED or not 0 <= k < MAX_ROOMS:
+        raise ValueError(f"any-rig dataset: room_seed needs 0 <= seed < 2^29 and 0 <= k < 2^32, got ({seed}, {k})")
+    return ROOM_BASE + (seed << 32) + k
+
+
+@lru_cache(maxsize=1)
+def _packaged_poses() -> Tuple[Tuple[str, ...], np.ndarray, np.ndarray]:
+    """Names, centres (C, 3) mm and optical axes (C, 3) of every packaged rig's cameras."""
+    cams = [(f"{rig}/{c.name}", c) for rig in available_rigs() for c in load_rig(rig).cameras]
+    return (
+        tuple(n for n, _ in cams),
+        np.array([c.position for _, c in cams]),
+        np.array([c.R[2] for _, c in cams]),
+    )
+
+
+def packaged_twin(
+    camera: Camera,
+    exclude: Optional[Sequence[Camera]] = None,
+    tol_mm: float = SAME_CAMERA_MM,
+    tol_deg: float = SAME_CAMERA_DEG,
+) -> Optional[str]:
+    """The name of the camera of ``exclude`` (default: every packaged rig's cameras) that
+    ``camera`` duplicates (centre within ``tol_mm`` and optical axis within ``tol_deg``), or None."""
+    if exclude is None:
+        names, centres, axes = _packaged_poses()
+    else:
+        names = tuple(c.name for c in exclude)
+        centres = np.array([c.position for c in exclude]).reshape(-1, 3)
+        axes = np.array([c.R[2] for c in exclude]).reshape(-1, 3)
+    near = np.linalg.norm(centres - camera.position, axis=1) < tol_mm
+    same_way = axes @ camera.R[2] > math.cos(math.radians(tol_deg))
+    hits = np.flatnonzero(near & same_way)
+    return names[int(hits[0])] if hits.size else None
 
 
 def _pair(value: Sequence[float], name: str, low: float) -> Tuple[float, float]:
@@ -63,8 +121,12 @@ def sample_anyrig(
     space_range: Tuple[float, float] = (3000.0, 12000.0),
     origin_range: float = 5000.0,
     name: str = "anyrig",
+    exclude: Optional[Sequence[Camera]] = None,
 ) -> Tuple[Rig, Tuple[float, float, float, float]]:
     """A random rig of ``num_views`` cameras around a random capture space.
+
+    A camera that duplicates one of ``exclude`` (default: the packaged rigs' cameras,
+    :func:`packaged_twin`) is drawn again, from the same ``rng``.
 
     Returns:
         The rig (its ``space`` the capture space: centre z 800 mm, height 2 m) and the people
@@ -79,16 +141,22 @@ def sample_anyrig(
     cameras = []
     for k in range(int(num_views)):
         step = k / num_views if full else k / max(1, num_views - 1)
-        azimuth = yaw + arc * step + rng.uniform(-0.25, 0.25) * arc / num_views
-        distance = half_diag * rng.uniform(1.05, 1.9)
-        height = rng.uniform(300.0, 4500.0)
-        centre = np.array([cx + distance * math.cos(azimuth), cy + distance * math.sin(azimuth), height])
-        target = np.array(
-            [cx + rng.uniform(-0.15, 0.15) * sx, cy + rng.uniform(-0.15, 0.15) * sy, rng.uniform(600.0, 1300.0)]
-        )
-        reach = math.degrees(2.0 * math.atan(half_diag / float(np.linalg.norm(target - centre))))
-        fov = float(np.clip(reach * rng.uniform(0.9, 1.4), 35.0, 100.0))
-        cameras.append(random_camera(rng, f"{name}_{k}", centre, target, fov))
+        for _ in range(MAX_REDRAWS):
+            azimuth = yaw + arc * step + rng.uniform(-0.25, 0.25) * arc / num_views
+            distance = half_diag * rng.uniform(1.05, 1.9)
+            height = rng.uniform(300.0, 4500.0)
+            centre = np.array([cx + distance * math.cos(azimuth), cy + distance * math.sin(azimuth), height])
+            target = np.array(
+                [cx + rng.uniform(-0.15, 0.15) * sx, cy + rng.uniform(-0.15, 0.15) * sy, rng.uniform(600.0, 1300.0)]
+            )
+            reach = math.degrees(2.0 * math.atan(half_diag / float(np.linalg.norm(target - centre))))
+            fov = float(np.clip(reach * rng.uniform(0.9, 1.4), 35.0, 100.0))
+            camera = random_camera(rng, f"{name}_{k}", centre, target, fov)
+            if packaged_twin(camera, exclude) is None:
+                break
+        else:
+            raise RuntimeError(f"{name}: camera {k} duplicated an excluded camera {MAX_REDRAWS} times")
+        cameras.append(camera)
     m = PEOPLE_MARGIN  # people stand this far inside the space, which people_space grows back
     area = (cx - sx / 2 + m, cx + sx / 2 - m, cy - sy / 2 + m, cy + sy / 2 - m)
     space = people_space(area)
@@ -103,9 +171,8 @@ class AnyRigDataset(Dataset):
         views_range: (min, max) cameras per sample, inclusive.
         space_range: (min, max) side of the capture space's floor rectangle, mm.
         origin_range: the space centre lies within +-origin_range (x and y) of the origin, mm.
-        rooms: distinct room textures (room seeds) the frames draw from.
-        views_block: consecutive frames that share their view count (set by the DataModule to
-            the global batch size).
+        rooms: distinct room textures (room seeds, :func:`room_seed`) the frames draw from
+            (1 to 2^32).
         input_size: network input (width, height). scene, render: as for
             :class:`SyntheticMultiViewDataset` (``scene.area`` is the sample's own).
         name: the ``dataset`` entry of ``meta``.
@@ -119,7 +186,6 @@ class AnyRigDataset(Dataset):
         space_range: Sequence[float] = (3000.0, 12000.0),
         origin_range: float = 5000.0,
         rooms: int = 48,
-        views_block: int = 1,
         input_size: Tuple[int, int] = (320, 192),
         scene: Optional[Union[SceneConfig, Mapping]] = None,
         render: Optional[Union[RenderConfig, Mapping]] = None,
@@ -134,10 +200,12 @@ class AnyRigDataset(Dataset):
         self.space_range = _pair(space_range, "space_range", 1000.0)
         self.origin_range = float(origin_range)
         self.num_frames, self.seed = int(num_frames), int(seed)
-        self.views_block = int(views_block)
+        if not 0 <= self.seed < MAX_SEED:
+            raise ValueError(f"any-rig dataset: seed must be 0 <= seed < 2^29 (room seeds), got {seed}")
         self.rooms = int(rooms)
-        if self.rooms < 1:
-            raise ValueError(f"any-rig dataset: rooms must be >= 1, got {rooms}")
+        if not 1 <= self.rooms <= MAX_ROOMS:
+            raise ValueError(f"any-rig dataset: rooms must be 1 <= rooms <= 2^32, got {rooms}")
+        self._view_counts: Optional[np.ndarray] = None
         self.input_size = (int(input_size[0]), int(input_size[1]))
         scene = scene.__dict__ if isinstance(scene, SceneConfig) else dict(scene or {})
         if scene.get("area") is not None:
@@ -151,10 +219,17 @@ class AnyRigDataset(Dataset):
         return self.num_frames
 
     def num_views(self, index: int) -> int:
-        """Cameras of frame ``index`` (one count per block of ``views_block`` frames)."""
-        block = check_frame_index(index, self.num_frames) // max(1, self.views_block)
-        rng = np.random.default_rng([self.seed, VIEWS_STREAM, block])
+        """Cameras of frame ``index``: drawn from ``default_rng([seed, 0xB10C, index])`` alone."""
+        index = check_frame_index(index, self.num_frames)
+        rng = np.random.default_rng([self.seed, VIEWS_STREAM, index])
         return int(rng.integers(self.views_range[0], self.views_range[1] + 1))
+
+    def view_counts(self) -> np.ndarray:
+        """The view count of every frame, (N,) int64 (:meth:`num_views`; computed once), by
+        which :class:`~mvgformer.data.grouped_batches.ViewCountBatchSampler` groups batches."""
+        if self._view_counts is None:
+            self._view_counts = np.array([self.num_views(i) for i in range(self.num_frames)], dtype=np.int64)
+        return self._view_counts
 
     def frame(self, index: int) -> SyntheticMultiViewDataset:
         """Frame ``index``'s rig and room as a one-frame synthetic dataset."""
@@ -163,11 +238,10 @@ class AnyRigDataset(Dataset):
         rig, area = sample_anyrig(
             rng, self.num_views(index), self.space_range, self.origin_range, f"anyrig{self.seed}_{index}"
         )
-        room_seed = ROOM_SEEDS + 1000 * self.seed + int(rng.integers(self.rooms))  # never an evaluation seed
         return SyntheticMultiViewDataset(
             rig=rig,
             num_frames=index + 1,
-            seed=room_seed,
+            seed=room_seed(self.seed, int(rng.integers(self.rooms))),
             input_size=self.input_size,
             scene={**self.scene, "area": area},
             render=self.render_config,
