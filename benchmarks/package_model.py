@@ -2,38 +2,60 @@
 
     python benchmarks/package_model.py outputs/anyrig/run [--frames 50] [--metrics SUITE/metrics.json]
 
-1. slims ``RUN/checkpoints/best.ckpt`` to what evaluation needs with float16 weights and writes
-   it over ``src/mvgformer/resources/models/mvgformer_anyrig.ckpt`` (one file, replaced);
-2. runs ``mvgformer-suite ckpt=packaged suite=generalization sources.frames=N`` on it (or reads
-   a suite's ``metrics.json`` given with ``--metrics``);
-3. writes the metadata beside it (``mvgformer_anyrig.json``): the run config, the commit, the
-   exact command, the frames, the wall clock and CPU, and the metrics per suite set.
+All or nothing: the new checkpoint and its metadata replace the packaged pair together, and only
+after the suite passed; until then they are staged in a hidden folder beside the packaged files,
+and a failure (the suite fails, a set has no metrics, a field is missing) removes the stage and
+leaves the packaged pair as it was.
+
+1. slims ``RUN/checkpoints/best.ckpt`` to what evaluation needs with float16 weights (staged);
+2. runs ``mvgformer-suite suite=generalization sources.frames=N`` on the staged file (or takes a
+   suite run's ``metrics.json`` given with ``--metrics``: a run of this very checkpoint), and
+   checks that every suite set has its metrics;
+3. writes the metadata (``mvgformer_anyrig.json``): the run config, the commit the run trained
+   at (recorded in its checkpoint by training; ``--commit`` only for a run that predates that),
+   the exact command, the frames, the wall clock, the machine (CPU with its vector flags,
+   ``benchmarks/machine.py``), the suite's frames per set as its own config ran them, the
+   metrics per suite set and the checkpoint's sha256;
+4. renames the staged checkpoint, then the metadata, over the packaged pair (``--out DIR``
+   elsewhere).
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import json
+import os
+import shutil
 import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Union
 
 import torch
 import yaml
+from omegaconf import OmegaConf
 
-from machine import cpu_model  # benchmarks/machine.py
+from machine import machine_line  # benchmarks/machine.py
 from mvgformer.tasks.checkpoint import load_checkpoint, run_config, save_weights
-from mvgformer.tasks.packaged import packaged_metadata_path, packaged_model_path, slim_checkpoint
+from mvgformer.tasks.packaged import packaged_model_path, slim_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 SUITE_METRICS = ("ap25", "ap50", "ap100", "ap150", "map", "mpjpe", "recall500", "pcp")
 
 
+class PackagingError(RuntimeError):
+    """The run or the suite cannot make a complete package (the message names file and field)."""
+
+
 def run_command(run: Path) -> str:
     """The run's command line from its .hydra/overrides.yaml (and the environment it names)."""
-    overrides = yaml.safe_load((run / ".hydra" / "overrides.yaml").read_text()) or []
+    path = run / ".hydra" / "overrides.yaml"
+    if not path.is_file():
+        raise PackagingError(f"{path}: missing; RUN must be the directory of an mvgformer-train run")
+    overrides = yaml.safe_load(path.read_text()) or []
     shown = [o for o in overrides if not o.startswith("hydra.run.dir")]
     return " ".join(["mvgformer-train", *shown])
 
@@ -50,64 +72,202 @@ def wall_clock(run: Path) -> dict:
     return {"frames_seen": int(float(last["frames"])), "fit_wall_s": round(float(last["elapsed_s"]), 1)}
 
 
-def suite_metrics(frames: int, out: Path) -> dict:
+def training_commit(ckpt: Mapping[str, Any], given: Optional[str], where: str) -> str:
+    """The commit the run trained at: ``mvgformer.commit`` of its checkpoint (written by
+    training), else ``given`` (``--commit``); both, and different, is an error."""
+    recorded = (ckpt.get("mvgformer") or {}).get("commit")
+    if recorded and given and given != recorded:
+        raise PackagingError(f"{where}: the run trained at commit {recorded} (mvgformer.commit), not --commit {given}")
+    if not (recorded or given):
+        raise PackagingError(
+            f"{where}: the checkpoint records no training commit (mvgformer.commit: a run from before "
+            "training recorded it); pass --commit SHA, the commit the run trained at"
+        )
+    return str(recorded or given)
+
+
+def suite_metrics(
+    ckpt: Path, frames: int, out: Path, suite: str = "generalization", overrides: Sequence[str] = ()
+) -> Path:
+    """Run the suite ``suite`` on ``ckpt`` into ``out``; returns its metrics.json."""
     cmd = [
         str(Path(sys.executable).with_name("mvgformer-suite")),
-        "ckpt=packaged",
-        "suite=generalization",
+        f"ckpt={ckpt}",
+        f"suite={suite}",
         f"sources.frames={frames}",
         f"hydra.run.dir={out}",
+        *overrides,
     ]
     print("running:", " ".join(cmd), flush=True)
-    subprocess.run(cmd, check=True, cwd=ROOT)
-    return json.loads((out / "metrics.json").read_text())
+    result = subprocess.run(cmd, cwd=ROOT)
+    if result.returncode != 0:
+        raise PackagingError(f"the suite failed (exit {result.returncode}): {' '.join(cmd)}; see {out}")
+    return out / "metrics.json"
 
 
-def per_set(metrics: dict) -> dict:
-    """{set: {metric: value}} from ``test/<set>/<metric>``."""
+def _suite_config(suite_dir: Path):
+    path = suite_dir / ".hydra" / "config.yaml"
+    if not path.is_file():
+        raise PackagingError(f"{path}: missing; --metrics must be the metrics.json of an mvgformer-suite run")
+    from mvgformer.tasks.config_tools import register_config_store
+
+    register_config_store()  # the mvgformer.* resolvers the config names
+    return OmegaConf.load(path)
+
+
+def suite_frames(suite_dir: Path) -> Dict[str, Union[int, str]]:
+    """Frames per suite set as that suite run's own config made them ({set: count}; a real
+    set: ``real <root>``)."""
+    from mvgformer.tasks.eval import build_suite_sets
+
+    cfg = _suite_config(suite_dir)
+    frames: Dict[str, Union[int, str]] = {}
+    for name, spec in build_suite_sets(cfg.suite, cfg.sources).items():
+        if "Synthetic" in str(spec.get("_target_", "")):
+            frames[name] = int(spec["num_frames"])
+        else:
+            frames[name] = f"real {spec.get('root')}"
+    return frames
+
+
+def suite_checkpoint(suite_dir: Path) -> Path:
+    """The checkpoint a suite run evaluated (its ``ckpt``, relative paths from its cwd)."""
+    cfg = _suite_config(suite_dir)
+    ckpt = Path(str(cfg.ckpt)).expanduser()
+    if not ckpt.is_absolute():
+        hydra = suite_dir / ".hydra" / "hydra.yaml"
+        cwd = OmegaConf.load(hydra).hydra.runtime.cwd if hydra.is_file() else os.getcwd()
+        ckpt = Path(str(cwd)) / ckpt
+    return ckpt.resolve()
+
+
+def per_set(metrics: Mapping[str, Any]) -> dict:
+    """{set: {metric: value}} from ``test/<set>/<metric>`` (None stays None: an MPJPE of no match)."""
     table: dict = {}
     for key, value in metrics.items():
         parts = key.split("/")
         if len(parts) == 3 and parts[0] == "test" and parts[2] in SUITE_METRICS:
-            table.setdefault(parts[1], {})[parts[2]] = round(float(value), 4)
+            table.setdefault(parts[1], {})[parts[2]] = None if value is None else round(float(value), 4)
     return table
 
 
-def main() -> None:
+def check_suite(table: Mapping[str, Any], sets: Sequence[str], where: Path) -> None:
+    """Every set of the suite has its AP and recall (the suite ran to its end)."""
+    missing = [s for s in sets if any(table.get(s, {}).get(k) is None for k in ("ap100", "recall500"))]
+    if missing:
+        raise PackagingError(f"{where}: no test/<set>/ap100 and recall500 for suite sets {missing}")
+
+
+def sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def replace_together(staged: Sequence[Path], targets: Sequence[Path]) -> None:
+    """Rename each staged file over its target (same folder: atomic renames, the checkpoint first)."""
+    for src, dst in zip(staged, targets):
+        os.replace(src, dst)
+
+
+def package(
+    run: Path,
+    checkpoint: str = "best.ckpt",
+    out_dir: Optional[Path] = None,
+    frames: int = 50,
+    metrics_file: Optional[Path] = None,
+    commit: Optional[str] = None,
+    overrides: Sequence[str] = (),
+    suite: str = "generalization",
+    suite_dir: Optional[Path] = None,
+) -> Dict[str, Any]:
+    """Package ``run`` (see the module docstring); returns the metadata written."""
+    source = run / "checkpoints" / checkpoint
+    ckpt = load_checkpoint(source)
+    trained_at = training_commit(ckpt, commit, str(source))
+    cfg = run_config(ckpt)
+    command = run_command(run)  # fails early on a run without its .hydra record
+    dst = (out_dir or packaged_model_path().parent) / packaged_model_path().name
+    meta_dst = dst.with_suffix(".json")
+    stage = dst.parent / f".package-{os.getpid()}"
+    shutil.rmtree(stage, ignore_errors=True)
+    stage.mkdir(parents=True)
+    try:
+        staged = save_weights(stage / dst.name, slim_checkpoint(ckpt))
+        print(f"staged {staged} ({staged.stat().st_size / 1e6:.2f} MB)")
+        if metrics_file is not None:
+            evaluated = suite_checkpoint(metrics_file.parent)
+            if evaluated != source.resolve():
+                raise PackagingError(
+                    f"{metrics_file.parent}/.hydra/config.yaml: the suite evaluated ckpt={evaluated}, "
+                    f"not this run's {source.resolve()}"
+                )
+        else:
+            out = suite_dir or ROOT / "outputs" / "package_suite" / time.strftime("%Y%m%d-%H%M%S")
+            metrics_file = suite_metrics(staged, frames, out, suite, overrides)
+            evaluated = staged
+        if not metrics_file.is_file():
+            raise PackagingError(f"{metrics_file}: the suite wrote no metrics")
+        counts = suite_frames(metrics_file.parent)
+        table = per_set(json.loads(metrics_file.read_text()))
+        check_suite(table, list(counts), metrics_file)
+        common = set(counts.values())
+        meta = {
+            "file": dst.name,
+            "sha256": sha256(staged),
+            "storage": "float16 weights, read back as float32",
+            "command": command,
+            "commit": trained_at,
+            "frames": int(cfg["data"]["train"]["num_frames"]),
+            **wall_clock(run),
+            "cpu": machine_line(),
+            "torch": torch.__version__,
+            "selected_by": f"{cfg.get('monitor')} ({cfg.get('monitor_mode')})",
+            "suite": {
+                "name": str(_suite_config(metrics_file.parent).suite.get("name", suite)),
+                "dir": str(metrics_file.parent),
+                "evaluated": "these float16 weights" if evaluated == staged else f"{evaluated} (float32)",
+                "frames_per_set": common.pop() if len(common) == 1 else counts,
+                "metrics": table,
+            },
+            "config": cfg,
+        }
+        (stage / meta_dst.name).write_text(json.dumps(meta, indent=1) + "\n")
+        replace_together([staged, stage / meta_dst.name], [dst, meta_dst])
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    print(f"wrote {dst} and {meta_dst}")
+    return meta
+
+
+def main(argv: Optional[List[str]] = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path, help="the training run directory")
     parser.add_argument("--checkpoint", default="best.ckpt")
     parser.add_argument("--frames", type=int, default=50, help="synthetic frames per suite set")
-    parser.add_argument("--metrics", type=Path, help="a suite's metrics.json instead of running the suite")
-    parser.add_argument("--commit", help="the commit the run trained at (default: HEAD)")
-    args = parser.parse_args()
-
-    ckpt = load_checkpoint(args.run / "checkpoints" / args.checkpoint)
-    dst = packaged_model_path()
-    save_weights(dst, slim_checkpoint(ckpt))
-    print(f"wrote {dst} ({dst.stat().st_size / 1e6:.2f} MB)")
-    metrics = (
-        json.loads(args.metrics.read_text())
-        if args.metrics
-        else suite_metrics(args.frames, ROOT / "outputs" / "package_suite" / time.strftime("%Y%m%d-%H%M%S"))
-    )
-    head = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
-    cfg = run_config(ckpt)
-    meta = {
-        "file": dst.name,
-        "storage": "float16 weights, read back as float32",
-        "command": run_command(args.run),
-        "commit": args.commit or head,
-        "frames": int(cfg["data"]["train"]["num_frames"]),
-        **wall_clock(args.run),
-        "cpu": cpu_model(),
-        "torch": torch.__version__,
-        "selected_by": f"{cfg.get('monitor')} ({cfg.get('monitor_mode')})",
-        "suite": {"name": "generalization", "frames_per_set": args.frames, "metrics": per_set(metrics)},
-        "config": cfg,
-    }
-    packaged_metadata_path().write_text(json.dumps(meta, indent=1) + "\n")
-    print(f"wrote {packaged_metadata_path()}")
+    parser.add_argument("--metrics", type=Path, help="a suite run's metrics.json (of RUN's checkpoint) instead")
+    parser.add_argument("--commit", help="the commit the run trained at, for a checkpoint that does not record it")
+    parser.add_argument("--out", type=Path, help="write the pair here instead of the package (a folder)")
+    parser.add_argument("--suite", default="generalization", help="the suite config (conf/suite/) to run")
+    parser.add_argument("--suite-dir", type=Path, help="the suite run's folder (outputs/package_suite/<time>)")
+    parser.add_argument("--override", action="append", default=[], help="an extra Hydra override of the suite run")
+    args = parser.parse_args(argv)
+    try:
+        package(
+            args.run,
+            args.checkpoint,
+            args.out,
+            args.frames,
+            args.metrics,
+            args.commit,
+            args.override,
+            args.suite,
+            args.suite_dir,
+        )
+    except PackagingError as exc:
+        sys.exit(f"package_model: {exc}; nothing was replaced")
 
 
 if __name__ == "__main__":

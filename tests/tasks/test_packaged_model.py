@@ -116,3 +116,132 @@ def test_ckpt_packaged_with_a_model_config_it_does_not_fit_is_a_clear_error():
     with pytest.raises(CheckpointMismatchError, match="does not fit the requested model config") as err:
         build_module(ckpt, ["x"], net=net, where="packaged")
     assert str(err.value).startswith("packaged:") and "keys with another shape" in str(err.value)
+
+
+# ----------------------------------------------------------------------------- packaging
+def _package_model():
+    """benchmarks/package_model.py as a module (it imports benchmarks/machine.py as ``machine``)."""
+    import importlib.util
+    import sys
+
+    from mvgformer.tasks.locations import repo_root
+
+    bench = repo_root() / "benchmarks"
+    if str(bench) not in sys.path:
+        sys.path.insert(0, str(bench))
+    spec = importlib.util.spec_from_file_location("package_model", bench / "package_model.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def run_and_suite(trained_run, tmp_path_factory):
+    """A copy of the tiny run with its .hydra record (the overrides it was composed with), and
+    an mvgformer-suite run (subprocess, one set of one frame) of its best.ckpt."""
+    import shutil
+
+    import yaml
+
+    from .conftest import TINY, run_cli
+
+    base = tmp_path_factory.mktemp("packaging")
+    run = base / "run"
+    shutil.copytree(trained_run, run)
+    (run / ".hydra").mkdir(exist_ok=True)
+    (run / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump([*TINY, "trainer.max_epochs=2"]))
+    suite = base / "suite"
+    result = run_cli(
+        "suite",
+        [
+            f"ckpt={run / 'checkpoints' / 'best.ckpt'}",
+            "suite=in_domain",
+            "sources.frames=1",
+            "trainer.enable_progress_bar=false",
+            f"hydra.run.dir={suite}",
+        ],
+        cwd=base,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    return run, suite
+
+
+def _old_pair(folder):
+    """A packaged pair to be replaced (or kept), as bytes."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "mvgformer_anyrig.ckpt").write_bytes(b"old checkpoint")
+    (folder / "mvgformer_anyrig.json").write_text('{"old": true}\n')
+    return {p.name: p.read_bytes() for p in folder.iterdir()}
+
+
+def test_packaging_writes_the_pair_with_the_training_commit_and_the_frames_the_suite_ran(run_and_suite, tmp_path):
+    import hashlib
+
+    from mvgformer.tasks.packaged import restore_precision
+
+    run, suite = run_and_suite
+    pm = _package_model()
+    _old_pair(tmp_path / "out")
+    meta = pm.package(run, out_dir=tmp_path / "out", frames=50, metrics_file=suite / "metrics.json")
+    trained_at = torch.load(run / "checkpoints" / "best.ckpt", weights_only=True)["mvgformer"]["commit"]
+    assert re.fullmatch(r"[0-9a-f]{40}(\+dirty)?", trained_at)  # recorded by training, when it started
+    written = json.loads((tmp_path / "out" / "mvgformer_anyrig.json").read_text())
+    assert written == json.loads(json.dumps(meta)) and written["commit"] == trained_at
+    assert written["suite"]["frames_per_set"] == 1  # what the suite ran, not --frames 50
+    assert written["suite"]["name"] == "in_domain" and set(written["suite"]["metrics"]) == {"CMU0"}
+    assert 0.0 <= written["suite"]["metrics"]["CMU0"]["recall500"] <= 1.0
+    # the CPU with its vector flags (each flag present or '-flag')
+    assert re.search(r", \d+ CPUs, -?avx2 -?avx512f ", written["cpu"]), written["cpu"]
+    ckpt_file = tmp_path / "out" / "mvgformer_anyrig.ckpt"
+    assert written["sha256"] == hashlib.sha256(ckpt_file.read_bytes()).hexdigest()
+    packed = restore_precision(torch.load(ckpt_file, weights_only=True))
+    best = load_checkpoint(run / "checkpoints" / "best.ckpt")
+    for key, value in packed["state_dict"].items():
+        if value.is_floating_point():
+            assert torch.allclose(value, best["state_dict"][key], rtol=2**-10, atol=1e-6), key
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["mvgformer_anyrig.ckpt", "mvgformer_anyrig.json"]
+
+
+def test_a_failure_after_the_suite_replaces_nothing(run_and_suite, tmp_path):
+    import shutil
+
+    run, suite = run_and_suite
+    pm = _package_model()
+    before = _old_pair(tmp_path / "out")
+    broken = tmp_path / "suite"  # the suite ran, but a set's metrics are missing
+    shutil.copytree(suite, broken)
+    metrics = {k: v for k, v in json.loads((suite / "metrics.json").read_text()).items() if "/recall500" not in k}
+    (broken / "metrics.json").write_text(json.dumps(metrics))
+    with pytest.raises(pm.PackagingError, match=r"recall500 for suite sets \['CMU0'\]"):
+        pm.package(run, out_dir=tmp_path / "out", metrics_file=broken / "metrics.json")
+    with pytest.raises(pm.PackagingError, match="the suite evaluated ckpt=.*best.ckpt, not this run's .*last.ckpt"):
+        pm.package(run, checkpoint="last.ckpt", out_dir=tmp_path / "out", metrics_file=suite / "metrics.json")
+    assert {p.name: p.read_bytes() for p in (tmp_path / "out").iterdir()} == before  # no stage left either
+
+
+def test_a_failing_suite_replaces_nothing(run_and_suite, tmp_path):
+    run, _ = run_and_suite
+    pm = _package_model()
+    before = _old_pair(tmp_path / "out")
+    with pytest.raises(pm.PackagingError, match="the suite failed"):  # mvgformer-suite exits 1 (no such suite)
+        pm.package(run, out_dir=tmp_path / "out", frames=1, suite="no_such_suite", suite_dir=tmp_path / "suite")
+    assert {p.name: p.read_bytes() for p in (tmp_path / "out").iterdir()} == before
+
+
+def test_a_run_that_records_no_training_commit_needs_one(run_and_suite, tmp_path):
+    import shutil
+
+    run, suite = run_and_suite
+    pm = _package_model()
+    old = tmp_path / "run"
+    shutil.copytree(run, old, ignore=shutil.ignore_patterns("last.ckpt"))
+    ckpt = torch.load(old / "checkpoints" / "best.ckpt", weights_only=True)
+    del ckpt["mvgformer"]["commit"]  # a checkpoint from before training recorded its commit
+    torch.save(ckpt, old / "checkpoints" / "best.ckpt")
+    before = _old_pair(tmp_path / "out")
+    with pytest.raises(pm.PackagingError, match=r"best.ckpt: the checkpoint records no training commit.*--commit"):
+        pm.package(old, out_dir=tmp_path / "out", metrics_file=suite / "metrics.json")
+    recorded = torch.load(run / "checkpoints" / "best.ckpt", weights_only=True)["mvgformer"]["commit"]
+    with pytest.raises(pm.PackagingError, match=f"trained at commit {re.escape(recorded)}"):
+        pm.package(run, out_dir=tmp_path / "out", metrics_file=suite / "metrics.json", commit="0" * 40)
+    assert {p.name: p.read_bytes() for p in (tmp_path / "out").iterdir()} == before

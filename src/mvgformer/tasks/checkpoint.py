@@ -106,17 +106,22 @@ def to_plain(obj: Any, where: str = "checkpoint") -> Any:
 
 
 class SafeCheckpoint(L.Callback):
-    """Adds the run config to every checkpoint and keeps the checkpoint plain.
+    """Adds the run config and the training commit to every checkpoint and keeps it plain.
 
     Args:
         run_config: the resolved run config (plain dict) stored under ``checkpoint["mvgformer"]``.
+        commit: the git commit the run trains at, stored beside it (None: the checkout's commit
+            when the callback is made, i.e. when training starts; :func:`.provenance.git_commit`).
     """
 
-    def __init__(self, run_config: Optional[Mapping[str, Any]] = None):
+    def __init__(self, run_config: Optional[Mapping[str, Any]] = None, commit: Optional[str] = None):
+        from .provenance import git_commit
+
         self.run_config = to_plain(dict(run_config or {}), "run_config")
+        self.commit = git_commit() if commit is None else str(commit)
 
     def on_save_checkpoint(self, trainer: L.Trainer, pl_module: L.LightningModule, checkpoint: Dict[str, Any]) -> None:
-        checkpoint[KEY] = {"format_version": FORMAT_VERSION, "run_config": self.run_config}
+        checkpoint[KEY] = {"format_version": FORMAT_VERSION, "run_config": self.run_config, "commit": self.commit}
         for key in list(checkpoint):
             checkpoint[key] = to_plain(checkpoint[key], f"checkpoint[{key!r}]")
 

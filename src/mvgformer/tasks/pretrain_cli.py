@@ -14,7 +14,6 @@ import datetime
 import json
 import logging
 import shlex
-import subprocess
 import sys
 from pathlib import Path
 from typing import Any, Dict, Mapping
@@ -26,27 +25,9 @@ from .checkpoint import save_weights
 from .config_tools import plain
 from .hydra_app import hydra_app, quiet_known_warnings
 from .pretrain import pretrain_backbone, pretrain_dataset, pretrain_precision
+from .provenance import git_commit
 
 log = logging.getLogger(__name__)
-
-
-def git_commit() -> str:
-    """The checkout's commit (``+dirty`` when the tree has changes), or ``unknown``."""
-    root = Path(__file__).resolve().parents[3]
-    try:
-        head = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=root,
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return head + ("+dirty" if dirty else "")
 
 
 def write_backbone(path: Path, state: Mapping[str, torch.Tensor], meta: Dict[str, Any], fp16: bool = True) -> None:
