@@ -9,11 +9,20 @@
 # directory, poses.json and poses.npz (frames x persons x joints x 4: x, y, z in mm and the
 # detection's score; a validity mask; the joint convention), and with viz=true per-frame
 # pictures (viz/), with video=true one MP4 per camera with the reprojected skeletons (video/).
+# Every frame done is appended to frames.jsonl as the run goes: the same command started again
+# after a kill or a failure continues in the same run directory after the last frame written
+# (a run directory of another checkpoint, calibration, input or option is refused, never mixed).
 # docs/your_own_cameras.md walks through every step.
 defaults:
-  - _self_
   - paths: default
   - hydra: default
+  - _self_                  # last: the run directory below replaces hydra/default's
+
+hydra:
+  run:
+    # the newest unfinished run (INCOMPLETE) of the same command from the same working
+    # directory, else <log_dir>/predict/runs/<time> (mvgformer.tasks.predict_resume.predict_run_dir)
+    dir: ${mvgformer.predict_dir:${paths.log_dir}/${task_name}/runs,${now:%Y-%m-%d_%H-%M-%S},${hydra.overrides.task}}
 
 task_name: predict
 ckpt: ???                   # a checkpoint of mvgformer-train (MVGFormer or model=baseline)
@@ -50,4 +59,8 @@ viz: false                  # per-frame pictures: every view with the reprojecte
 viz_3d: true                # with viz: also the 3D view (matplotlib, ~0.3 s a frame)
 video: false                # one MP4 per camera with the reprojected poses (video/<camera>.mp4)
 fps: null                   # frame rate of the MP4s; null: the input videos' rate, else 25
+on_bad_frame: skip          # a frame with a view that cannot be read (corrupt or truncated image, a video
+                            # frame that does not decode, an image of another size): skip records it (camera,
+                            # file, reason) in poses.npz / poses.json / summary.json and goes on; error stops
+                            # the run there (the frames done stay in frames.jsonl; the same command continues)
 progress_bar: true

@@ -341,27 +341,272 @@ def test_videos_of_different_frame_rates_are_an_error_unless_allowed(tmp_path):
     assert open_footage(tmp_path, cams, mixed_fps=True).num_frames == 4
 
 
-def test_a_failure_midway_leaves_the_run_marked_incomplete(copy, ckpt, tmp_path, footage):
+def test_on_bad_frame_error_stops_there_and_keeps_the_frames_done(copy, ckpt, tmp_path, footage):
+    """on_bad_frame=error: the run stops at the unreadable image naming the camera and file, the
+    frames before it stay in the journal, and the same command with on_bad_frame=skip continues
+    after them (frame 2 skipped and recorded)."""
     from mvgformer.tasks import predict as task
 
     root, _ = copy
     (root / "00_13" / "00_13_00000002.jpg").write_bytes(b"\xff\xd8 corrupt")
     out = tmp_path / "broken"
-    cfg = compose_cfg(
-        "predict",
-        [
-            f"ckpt={ckpt}",
-            f"input={root}",
-            "progress_bar=false",
-            f"calibration={footage / SEQ / f'calibration_{SEQ}.json'}",
-        ],
-        out,
-    )
+    common = [
+        f"ckpt={ckpt}",
+        f"input={root}",
+        "progress_bar=false",
+        f"calibration={footage / SEQ / f'calibration_{SEQ}.json'}",
+    ]
+    cfg = compose_cfg("predict", [*common, "on_bad_frame=error"], out)
     with pytest.raises(SystemExit, match=r"camera '00_13': cannot read the image .*00_13_00000002.jpg"):
         with one_thread():
             task.run(cfg)
-    assert "failed" in (out / "INCOMPLETE").read_text()
+    marker = (out / "INCOMPLETE").read_text()
+    assert "failed" in marker and "frames.jsonl" in marker
     assert not (out / "poses.npz").exists() and not (out / "poses.json").exists()
+    assert [json.loads(line)["frame"] for line in (out / "frames.jsonl").read_text().splitlines()] == [0, 1]
+    with one_thread():
+        summary = task.run(compose_cfg("predict", [*common, "on_bad_frame=skip"], out))
+    assert summary["continued_after"] == 2 and summary["frames_skipped"] == 1
+    npz = np.load(out / "poses.npz")
+    assert list(npz["frame"]) == [0, 1] and list(npz["skipped_frame"]) == [2]
+    assert not (out / "INCOMPLETE").exists()
+
+
+# ----------------------------------------------------------------------------- long runs
+LONG = 10
+
+
+@pytest.fixture(scope="module")
+def long_footage(tmp_path_factory):
+    """Ten synthetic frames of CMU0 (Panoptic layout) and their calibration."""
+    root = tmp_path_factory.mktemp("long")
+    export_dataset(
+        "panoptic",
+        root,
+        num_frames=LONG,
+        seed=1001,
+        cameras=CMU0,
+        image_size=(256, 144),
+        sequence=SEQ,
+        scene={"max_people": 2},
+        progress=False,
+    )
+    return root / SEQ / "hdImgs", root / SEQ / f"calibration_{SEQ}.json"
+
+
+@pytest.fixture(scope="module")
+def long_reference(long_footage, ckpt, tmp_path_factory):
+    """An uninterrupted prediction of the ten intact frames."""
+    images, calibration = long_footage
+    out, npz = predict(tmp_path_factory.mktemp("long_ref"), ckpt, f"input={images}", f"calibration={calibration}")
+    return out, npz
+
+
+def truncate(path, keep=0.5):
+    """Cut the file to ``keep`` of its bytes, as an interrupted copy leaves it."""
+    data = path.read_bytes()
+    path.write_bytes(data[: int(len(data) * keep)])
+
+
+def test_a_truncated_image_midway_is_skipped_and_recorded_and_the_other_frames_written(
+    long_footage, long_reference, ckpt, tmp_path
+):
+    images, calibration = long_footage
+    broken = tmp_path / "imgs"
+    shutil.copytree(images, broken)
+    bad = broken / "00_13" / "00_13_00000003.jpg"
+    truncate(bad)
+    # the file is truncated by another library's judgement, and OpenCV alone would decode it silently
+    from PIL import Image
+
+    with pytest.raises(OSError, match="truncated"):
+        Image.open(bad).load()
+    assert cv2.imread(str(bad)) is not None
+    out, npz = predict(tmp_path, ckpt, f"input={broken}", f"calibration={calibration}")
+    _, ref = long_reference
+    good = [f for f in range(LONG) if f != 3]
+    assert list(npz["frame"]) == good and list(npz["frame_id"]) == good
+    rows = [list(ref["frame"]).index(f) for f in good]
+    np.testing.assert_array_equal(npz["valid"], ref["valid"][rows][:, : npz["valid"].shape[1]])
+    np.testing.assert_allclose(npz["poses"], ref["poses"][rows][:, : npz["poses"].shape[1]], atol=1e-3)
+    # the bad frame: its camera, file and reason in poses.npz, poses.json and summary.json
+    assert list(npz["skipped_frame"]) == [3] and list(npz["skipped_camera"]) == ["00_13"]
+    assert str(npz["skipped_file"][0]) == str(bad) and "truncated" in str(npz["skipped_reason"][0])
+    doc = json.loads((out / "poses.json").read_text())
+    assert [f["frame"] for f in doc["frames"]] == good
+    assert doc["skipped"] == [
+        {
+            "frame": 3,
+            "frame_id": 3,
+            "views": [{"camera": "00_13", "file": str(bad), "reason": str(npz["skipped_reason"][0])}],
+        }
+    ]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["frames"] == LONG - 1 and summary["frames_skipped"] == 1
+    assert [(r["frame"], r["camera"], r["file"]) for r in summary["skipped"]] == [(3, "00_13", str(bad))]
+    assert not (out / "INCOMPLETE").exists()
+
+
+def _lines(journal):
+    """The journal's complete lines (a last line cut off by a kill has no end)."""
+    data = journal.read_bytes()
+    return [json.loads(line) for line in data[: data.rfind(b"\n") + 1].splitlines()]
+
+
+def test_a_killed_prediction_started_again_continues_and_writes_each_frame_once(
+    long_footage, long_reference, ckpt, tmp_path, monkeypatch
+):
+    """A real SIGKILL once three frames are written; the same command (Hydra's run directory:
+    the unfinished run of this command) continues there, each frame written once, the outputs
+    those of an uninterrupted run; other checkpoints, calibrations or inputs are refused and the
+    killed run's files are left as they were."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from omegaconf import OmegaConf
+
+    from mvgformer.tasks import predict as task
+
+    from .conftest import cli_env
+
+    images, calibration = long_footage
+    logs = tmp_path / "logs"
+    command = [f"ckpt={ckpt}", f"input={images}", f"calibration={calibration}", f"paths.log_dir={logs}"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mvgformer.tasks.predict", *command, "progress_bar=false"],
+        cwd=tmp_path,
+        env=cli_env(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 300
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            journals = list((logs / "predict" / "runs").glob("*/frames.jsonl"))
+            if journals and journals[0].read_bytes().count(b"\n") >= 3:
+                break
+            time.sleep(0.002)
+        assert proc.poll() is None, "the run ended before three frames were written to frames.jsonl"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == -signal.SIGKILL
+    (run,) = list((logs / "predict" / "runs").iterdir())
+    journal = run / "frames.jsonl"
+    assert (run / "INCOMPLETE").exists() and not (run / "poses.npz").exists()
+    k = journal.read_bytes().count(b"\n")  # complete lines; a line cut off by the kill is not one
+    assert 3 <= k < LONG and [line["frame"] for line in _lines(journal)] == list(range(k))
+    before = {p.name: p.read_bytes() for p in run.iterdir() if p.is_file() and p.suffix != ".log"}
+
+    # another checkpoint, calibration or input in that directory: refused, nothing of it written
+    other_calibration = write_calibration(read_calibration(calibration), tmp_path / "other.toml", "anipose")
+    other_input = tmp_path / "other_imgs"
+    shutil.copytree(images, other_input)
+    again = other_input / "00_03" / "00_03_00000009.jpg"  # another take of one image
+    cv2.imwrite(str(again), cv2.imread(str(again)), [cv2.IMWRITE_JPEG_QUALITY, 50])
+    for change, what in (
+        (["ckpt=packaged"], "ckpt: "),
+        ([f"calibration={other_calibration}"], "calibration: "),
+        ([f"input={other_input}"], "input: "),
+        (["frames=0:5"], "frames: "),
+    ):
+        changed = [c for c in command[:3] if c.split("=")[0] != change[0].split("=")[0]] + change
+        cfg = compose_cfg("predict", [*changed, "progress_bar=false"], run)
+        with pytest.raises(SystemExit, match=f"holds a prediction of another command .*{what}"):
+            task.run(cfg)
+        assert {p.name: p.read_bytes() for p in run.iterdir() if p.is_file() and p.suffix != ".log"} == before
+
+    # the same command: Hydra's run directory is the killed run's; a changed one gets a new one
+    monkeypatch.chdir(tmp_path)
+    same = compose_cfg("predict", [*command, "progress_bar=false"], tmp_path / "x")  # paths.log_dir: logs
+    assert str(same.paths.log_dir) == str(logs) and OmegaConf.select(same, "hydra.run.dir") == str(run)
+    other = compose_cfg("predict", [*command, "progress_bar=false", "frames=0:5"], tmp_path / "x")
+    assert OmegaConf.select(other, "hydra.run.dir").startswith(str(logs / "predict" / "runs"))
+    assert OmegaConf.select(other, "hydra.run.dir") != str(run)
+    summary = task.run(compose_cfg("predict", [*command, "progress_bar=false"], run))
+    assert summary["continued_after"] == k and summary["frames"] == LONG
+    lines = _lines(journal)
+    assert [line["frame"] for line in lines] == list(range(LONG))  # each frame once, in order
+    npz = np.load(run / "poses.npz")
+    _, ref = long_reference
+    for key in ("frame", "frame_id", "valid"):
+        np.testing.assert_array_equal(npz[key], ref[key])
+    np.testing.assert_allclose(npz["poses"], ref["poses"], atol=1e-4)
+    ref_doc = json.loads((long_reference[0] / "poses.json").read_text())
+    assert json.loads((run / "poses.json").read_text())["frames"] == ref_doc["frames"]
+    assert not (run / "INCOMPLETE").exists()
+
+
+def test_a_cut_off_journal_line_is_dropped_and_a_finished_run_is_not_redone(long_footage, ckpt, tmp_path):
+    """The journal after a kill mid-write (a last line without its end): the continued run
+    drops it and predicts that frame again; started again once finished, the run does nothing."""
+    from mvgformer.tasks import predict as task
+
+    images, calibration = long_footage
+    common = [f"ckpt={ckpt}", f"input={images}", f"calibration={calibration}", "progress_bar=false", "frames=0:4"]
+    out = tmp_path / "run"
+    with one_thread():
+        task.run(compose_cfg("predict", common, out))
+    journal = out / "frames.jsonl"
+    full = journal.read_bytes()
+    reference = np.load(out / "poses.npz")
+    lines = full.split(b"\n")
+    # as a kill leaves it: two complete lines and half of the third, still INCOMPLETE
+    journal.write_bytes(lines[0] + b"\n" + lines[1] + b"\n" + lines[2][: len(lines[2]) // 2])
+    for name in ("poses.npz", "poses.json", "summary.json"):
+        (out / name).unlink()
+    (out / "INCOMPLETE").write_text("killed\n")
+    with one_thread():
+        summary = task.run(compose_cfg("predict", common, out))
+    assert summary["continued_after"] == 2
+    assert [json.loads(line)["frame"] for line in journal.read_text().splitlines()] == [0, 1, 2, 3]
+    npz = np.load(out / "poses.npz")
+    np.testing.assert_allclose(npz["poses"], reference["poses"], atol=1e-4)
+    stamp = (out / "poses.npz").stat().st_mtime_ns
+    with one_thread():
+        again = task.run(compose_cfg("predict", common, out))
+    assert again == summary and (out / "poses.npz").stat().st_mtime_ns == stamp
+
+
+def test_video_of_a_continued_run_has_every_frame(long_footage, ckpt, tmp_path):
+    """video=true: a run stopped by on_bad_frame=error and continued with skip draws the frames
+    done before again; its MP4s equal those of an uninterrupted run with skip (the skipped frame
+    shows the views that could be read)."""
+    from mvgformer.tasks import predict as task
+
+    images, calibration = long_footage
+    broken = tmp_path / "imgs"
+    shutil.copytree(images, broken)
+    truncate(broken / "00_06" / "00_06_00000004.jpg")
+    common = [f"ckpt={ckpt}", f"input={broken}", f"calibration={calibration}", "progress_bar=false", "video=true"]
+    with one_thread():
+        with pytest.raises(SystemExit, match="00_06_00000004.jpg"):
+            task.run(compose_cfg("predict", [*common, "on_bad_frame=error"], tmp_path / "stopped"))
+        task.run(compose_cfg("predict", [*common, "on_bad_frame=skip"], tmp_path / "stopped"))
+        task.run(compose_cfg("predict", common, tmp_path / "straight"))
+
+    def frames(path):
+        capture, out = cv2.VideoCapture(str(path)), []
+        while True:
+            ok, im = capture.read()
+            if not ok:
+                return np.stack(out).astype(np.float64)
+            out.append(im)
+
+    for cam in CMU0:
+        a, b = (
+            frames(tmp_path / "stopped" / "video" / f"{cam}.mp4"),
+            frames(tmp_path / "straight" / "video" / f"{cam}.mp4"),
+        )
+        assert len(a) == len(b) == LONG
+        assert np.abs(a - b).mean() < 0.5, cam
+    # the skipped frame of camera 00_06 is black, the others show their images
+    assert frames(tmp_path / "straight" / "video" / "00_06.mp4")[4].mean() < 5.0
+    assert frames(tmp_path / "straight" / "video" / "00_03.mp4")[4].mean() > 20.0
 
 
 def test_the_console_script_reports_a_bad_input_and_exits_1(copy, ckpt, tmp_path, footage):

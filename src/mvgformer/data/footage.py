@@ -20,8 +20,15 @@ error unless ``trim``. A rig frame's
 ``frame_id`` is the first camera's own frame number (file number or index) of that frame.
 Every problem is a :class:`FootageError` naming the camera and file: a camera with no input, an
 input that matches no camera, different frame counts (each camera's count is listed; ``trim``
-keeps the frames all cameras have), an unreadable file, an image whose size differs from the
-calibration.
+keeps the frames all cameras have), a camera none of whose frames can be read, an image whose
+size differs from the calibration (checked on each camera's first readable frame).
+
+One frame that cannot be read (a corrupt or truncated image, a video frame that does not
+decode, an image of another size) is an :class:`UnreadableFrame` from :meth:`Footage.read`;
+:meth:`Footage.read_views` instead returns what it could read and one :class:`BadView` (camera,
+file, reason) per view it could not, so a long run can skip the frame and record why. A JPEG
+that ends before its end-of-image marker is unreadable: OpenCV would decode it silently, with the
+missing part grey.
 """
 
 from __future__ import annotations
@@ -29,7 +36,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Mapping, Optional, Sequence, Union
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import cv2
 import numpy as np
@@ -42,6 +49,37 @@ VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm")
 
 class FootageError(ValueError):
     """Input footage that does not fit its calibration; the message names camera and file."""
+
+
+@dataclass(frozen=True)
+class BadView:
+    """One camera's view of a frame that cannot be read: the camera, the file (for a video,
+    ``<path> frame <index>``) and why."""
+
+    camera: str
+    file: str
+    reason: str
+
+    def as_dict(self) -> Dict[str, str]:
+        return {"camera": self.camera, "file": self.file, "reason": self.reason}
+
+    def message(self) -> str:
+        return f"camera '{self.camera}': {self.file}: {self.reason}"
+
+
+class UnreadableFrame(FootageError):
+    """A view of a frame that cannot be read (:attr:`view` says which and why)."""
+
+    def __init__(self, message: str, view: BadView) -> None:
+        super().__init__(message)
+        self.view = view
+
+
+def _jpeg_truncated(data: np.ndarray) -> bool:
+    """Whether JPEG bytes end before the end-of-image marker of their last scan (a cut-off
+    file; an EXIF thumbnail's marker comes before the main image's scans)."""
+    raw = data.tobytes()
+    return raw.rfind(b"\xff\xd9") < raw.rfind(b"\xff\xda")
 
 
 def _last_number(name: str) -> Optional[int]:
@@ -85,10 +123,22 @@ class ImageFolder:
         return str(self.files[position])
 
     def read(self, position: int) -> np.ndarray:
+        """The image at ``position``, (H, W, 3) uint8 RGB; :class:`UnreadableFrame` if it cannot be read."""
         path = self.files[position]
-        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+
+        def unreadable(reason: str) -> UnreadableFrame:
+            view = BadView(self.camera.name, str(path), reason)
+            return UnreadableFrame(f"camera '{self.camera.name}': cannot read the image {path} ({reason})", view)
+
+        try:
+            data = np.fromfile(str(path), np.uint8)
+        except OSError as exc:
+            raise unreadable(f"{type(exc).__name__}: {exc.strerror or exc}") from None
+        if path.suffix.lower() in (".jpg", ".jpeg") and data.size and _jpeg_truncated(data):
+            raise unreadable("truncated: the JPEG ends before its end-of-image marker")
+        image = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
         if image is None:
-            raise FootageError(f"camera '{self.camera.name}': cannot read the image {path} (corrupt or not an image?)")
+            raise unreadable("corrupt or not an image?" if data.size else "the file is empty")
         return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
 
     def close(self) -> None:
@@ -126,13 +176,18 @@ class VideoFile:
             self.next = position
         while self.next < position:
             if not self.capture.grab():
-                raise FootageError(
-                    f"camera '{self.camera.name}': {self.path} ends at frame {self.next}, before frame {position}"
+                reason = f"the video ends at frame {self.next}, before frame {position}"
+                view = BadView(self.camera.name, self.describe(position), reason)
+                raise UnreadableFrame(
+                    f"camera '{self.camera.name}': {self.path} ends at frame {self.next}, before frame {position}", view
                 )
             self.next += 1
         ok, image = self.capture.read()
         if not ok or image is None:
-            raise FootageError(f"camera '{self.camera.name}': cannot decode {self.describe(position)}")
+            view = BadView(self.camera.name, self.describe(position), "the frame does not decode")
+            self.capture.set(cv2.CAP_PROP_POS_FRAMES, position + 1)  # past the bad frame
+            self.next = position + 1
+            raise UnreadableFrame(f"camera '{self.camera.name}': cannot decode {self.describe(position)}", view)
         self.next += 1
         return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
 
@@ -166,17 +221,61 @@ class Footage:
         return {c.name: s.describe(p[frame]) for c, s, p in zip(self.cameras, self.sources, self.positions)}
 
     def read(self, frame: int) -> List[np.ndarray]:
-        """The V images of rig frame ``frame``, (H, W, 3) uint8 RGB at the calibrated size."""
-        images = []
+        """The V images of rig frame ``frame``, (H, W, 3) uint8 RGB at the calibrated size;
+        :class:`UnreadableFrame` naming the first view that cannot be read."""
+        images, bad = self.read_views(frame)
+        if bad:
+            raise bad[0]
+        return images  # type: ignore[return-value]
+
+    def read_views(self, frame: int) -> Tuple[List[Optional[np.ndarray]], List[UnreadableFrame]]:
+        """Every view of rig frame ``frame`` that can be read: V images ((H, W, 3) uint8 RGB at
+        the calibrated size, None for a view that cannot be read) and one
+        :class:`UnreadableFrame` per such view (its ``view``: camera, file, reason)."""
+        images: List[Optional[np.ndarray]] = []
+        bad: List[UnreadableFrame] = []
         for cam, source, pos in zip(self.cameras, self.sources, self.positions):
-            image = source.read(pos[frame])
-            if (image.shape[1], image.shape[0]) != cam.image_size:
-                raise FootageError(
-                    f"camera '{cam.name}': {source.describe(pos[frame])} is {image.shape[1]}x{image.shape[0]} but the "
-                    f"calibration says {cam.width}x{cam.height}"
+            try:
+                image: Optional[np.ndarray] = source.read(pos[frame])
+            except UnreadableFrame as exc:
+                image = None
+                bad.append(exc)
+            if image is not None and (image.shape[1], image.shape[0]) != cam.image_size:
+                file = source.describe(pos[frame])
+                size = f"{image.shape[1]}x{image.shape[0]}"
+                view = BadView(cam.name, file, f"the image is {size} but the calibration says {cam.width}x{cam.height}")
+                bad.append(
+                    UnreadableFrame(
+                        f"camera '{cam.name}': {file} is {size} but the calibration says {cam.width}x{cam.height}",
+                        view,
+                    )
                 )
+                image = None
             images.append(image)
-        return images
+        return images, bad
+
+    def check(self) -> None:
+        """Each camera's first readable frame has the calibrated size; a camera none of whose
+        frames can be read is an error (a frame that cannot be read is otherwise a bad frame of
+        the run, not an error here)."""
+        for cam, source, pos in zip(self.cameras, self.sources, self.positions):
+            first: Optional[UnreadableFrame] = None
+            for p in pos:
+                try:
+                    image = source.read(p)
+                except UnreadableFrame as exc:
+                    first = first or exc
+                    continue
+                if (image.shape[1], image.shape[0]) != cam.image_size:
+                    raise FootageError(
+                        f"camera '{cam.name}': {source.describe(p)} is {image.shape[1]}x{image.shape[0]} but the "
+                        f"calibration says {cam.width}x{cam.height}"
+                    )
+                break
+            else:
+                raise FootageError(
+                    f"camera '{cam.name}': none of its {len(pos)} frames can be read; the first: {first}"
+                )
 
     def close(self) -> None:
         for source in self.sources:
@@ -285,7 +384,7 @@ def open_footage(
         if not frame_ids:
             raise FootageError(f"input {root}: no frame is common to all cameras")
         footage = Footage(list(cameras), sources, positions, frame_ids)
-        footage.read(0)  # sizes and readability of the first frame, before anything is written
+        footage.check()  # sizes (and readability) of each camera's first readable frame, before anything is written
         return footage
     except Exception:
         for s in sources:

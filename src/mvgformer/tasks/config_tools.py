@@ -62,6 +62,10 @@ def _register_resolvers() -> None:
         OmegaConf.register_new_resolver("mvgformer.mkdir", make_dir)
     if not OmegaConf.has_resolver("mvgformer.panoptic_sequences"):  # the reader's published lists
         OmegaConf.register_new_resolver("mvgformer.panoptic_sequences", panoptic_sequences)
+    if not OmegaConf.has_resolver("mvgformer.predict_dir"):  # predict: the unfinished run of this command
+        from .predict_resume import predict_run_dir
+
+        OmegaConf.register_new_resolver("mvgformer.predict_dir", predict_run_dir)
 
 
 def panoptic_sequences(split: str) -> List[str]:

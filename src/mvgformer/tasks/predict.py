@@ -13,6 +13,12 @@ Outputs in the run directory:
   ``frame`` (F,) rig frame indices, ``frame_id`` (F,) the first camera's frame numbers,
   ``joint_names``, ``convention``, ``cameras``, ``space_center`` / ``space_size``;
 - ``poses.json``: the same per frame, with the files each frame was read from;
+- in both, the frames that were skipped because a view could not be read (a corrupt or
+  truncated image, a video frame that does not decode, an image of another size), each with the
+  camera, file and reason (``on_bad_frame=error`` stops the run at such a frame instead);
+- ``summary.json``: frames, persons, the skipped frames, seconds;
+- ``frames.jsonl`` and ``predict_run.json`` (:mod:`.predict_resume`): the journal the poses are
+  merged from, one line per frame appended (and fsynced) as the run goes, and what defines the run;
 - with ``viz=true``: ``viz/<frame>_views.jpg`` (every view with the reprojected skeletons) and
   ``viz/<frame>_3d.png``; with ``video=true``: ``video/<camera>.mp4``.
 
@@ -21,13 +27,18 @@ samples, the loop); :mod:`.predict_outputs` writes the poses; :mod:`mvgformer.vi
 draws the pictures; :mod:`mvgformer.viz.video` writes the MP4s.
 
 While it runs, and after a failure, the run directory holds ``INCOMPLETE`` (with the error);
-``poses.*`` and the MP4s appear only when every frame is done.
+``poses.*`` and the MP4s appear only when every frame is done, but every frame done is in
+``frames.jsonl``. The same command started again (after a kill or a failure) continues in that
+run directory after the last frame written, each frame written once; a run directory of
+another checkpoint, calibration, input or option is refused (see :mod:`.predict_resume`). With
+``video=true`` a continued run draws the frames done before again from the journal.
 """
 
 from __future__ import annotations
 
 import json
 import logging
+import os
 import time
 import traceback
 from pathlib import Path
@@ -39,7 +50,7 @@ from omegaconf import DictConfig
 from tqdm import tqdm
 
 from ..data.collate import collate_samples
-from ..data.footage import Footage, FootageError, open_footage, parse_frames
+from ..data.footage import Footage, FootageError, UnreadableFrame, open_footage, parse_frames
 from ..data.images import normalize_images, warp_image
 from ..data.sample import assemble_sample
 from ..geometry import Camera, CameraError, get_convention, select_cameras, stack_cameras
@@ -53,12 +64,26 @@ from .config_tools import plain
 from .eval import postprocess_overrides, rig_centre, training_input_size, training_space
 from .hydra_app import hydra_app, quiet_known_warnings
 from .locations import output_dir
-from .predict_outputs import write_poses
+from .predict_outputs import skipped_views, write_poses
+from .predict_resume import (
+    MARKER,
+    RUN_FILE,
+    Journal,
+    ResumeError,
+    as_record,
+    command_key,
+    pose_line,
+    run_definition,
+    skipped_line,
+    task_overrides,
+)
 from .reporting import echo
 
 log = logging.getLogger(__name__)
 
-MARKER = "INCOMPLETE"
+RUNNING = "mvgformer-predict is running (or was stopped): the outputs here are not complete\n"
+BAD_FRAME_POLICIES = ("skip", "error")
+LOGGED_SKIPS = 20  # skipped frames logged one by one; all are in the outputs and the summary
 DEFAULT_SPACE_SIZE = (8000.0, 8000.0, 2000.0)
 CONVENTION_BY_JOINTS = {15: "panoptic15", 19: "coco19", 14: "shelf14"}
 
@@ -67,7 +92,7 @@ class PredictError(ValueError):
     """A prediction run that cannot start (bad options); the message names the option."""
 
 
-ERRORS = (FootageError, CalibrationError, CameraError, CheckpointError, PredictError, VideoWriteError)
+ERRORS = (FootageError, CalibrationError, CameraError, CheckpointError, PredictError, VideoWriteError, ResumeError)
 
 
 def default_space(cameras: Sequence[Camera], ckpt: Mapping[str, Any]) -> Tuple[Tuple[float, ...], Tuple[float, ...]]:
@@ -195,14 +220,63 @@ def world_of(cameras: List[Camera], cfg: DictConfig) -> Tuple[List[Camera], Opti
     return aligned, alignment
 
 
+def bad_frame_policy(cfg: DictConfig) -> str:
+    """``on_bad_frame``: ``skip`` (record the frame's bad views and go on) or ``error``."""
+    policy = str(cfg.get("on_bad_frame", "skip"))
+    if policy not in BAD_FRAME_POLICIES:
+        raise PredictError(f"on_bad_frame={policy}: use {' or '.join(BAD_FRAME_POLICIES)}")
+    return policy
+
+
+def open_journal(cfg: DictConfig, out: Path, footage: Footage, frames: Sequence[int]) -> Journal:
+    """Start the run's journal in ``out``, or continue the one there if it is of this run."""
+    from .packaged import resolve_checkpoint_path
+
+    options = {str(k): plain(cfg.get(k)) for k in cfg.keys() if str(k) not in ("hydra", "paths")}
+    defines = run_definition(
+        options,
+        resolve_checkpoint_path(str(cfg.ckpt)),
+        Path(str(cfg.calibration)),
+        Path(str(cfg.input)),
+        footage,
+        frames,
+    )
+    command = {"overrides": command_key(task_overrides(cfg)), "cwd": os.getcwd()}
+    return Journal.open(out, command, defines)
+
+
+def placeholder(images: Sequence[Optional[np.ndarray]], cameras: Sequence[Camera]) -> List[np.ndarray]:
+    """The views of a skipped frame for the MP4s: those that were read, black for the others."""
+    return [im if im is not None else np.zeros((c.height, c.width, 3), np.uint8) for im, c in zip(images, cameras)]
+
+
+def redraw_videos(videos: Videos, footage: Footage, journal: Journal, cams, to_drawn, limbs, num_joints: int) -> None:
+    """The MP4 frames of the frames an interrupted run did, drawn again from its journal
+    (``to_drawn``: the journal's poses (P, J, 3) in the frame of ``cams``)."""
+    log.info("video=true: drawing the %d frames done before again", len(journal.done))
+    for line in journal.lines():
+        images, bad = footage.read_views(int(line["frame"]))
+        if "skipped" in line or bad:
+            videos.write(placeholder(images, footage.cameras))
+        else:
+            videos.write(draw_overlays(images, to_drawn(as_record(line, num_joints)["poses"]), cams, limbs))
+
+
 @torch.no_grad()
 def predict(cfg: DictConfig, out: Path) -> Dict[str, Any]:
-    """Run the prediction into ``out``; returns a summary (frames, persons, seconds, files)."""
+    """Run the prediction into ``out``, or continue the one there; returns a summary (frames,
+    persons, skipped frames, seconds, files)."""
     quiet_known_warnings()
     marker = out / MARKER
-    marker.write_text("mvgformer-predict is running (or was stopped): the outputs here are not complete\n")
+    # a new run directory is this run's from the start; one that holds a run is written only
+    # once its journal shows that run to be this one
+    owned = not any((out / name).exists() for name in (RUN_FILE, "poses.npz", "summary.json"))
+    if owned:
+        marker.write_text(RUNNING)
     videos: Optional[Videos] = None
+    journal: Optional[Journal] = None
     try:
+        policy = bad_frame_policy(cfg)
         ckpt = load_checkpoint(str(cfg.ckpt))
         cameras, footage = load_inputs(cfg)
         cameras, alignment = world_of(cameras, cfg)
@@ -212,6 +286,22 @@ def predict(cfg: DictConfig, out: Path) -> Dict[str, Any]:
         if len(input_size) != 2:
             raise PredictError(
                 "input_size: the checkpoint does not store its training input size; give input_size=[W,H]"
+            )
+        journal = open_journal(cfg, out, footage, frames)
+        previous = journal.previous_summary()
+        if previous is not None:
+            log.info("%s holds this prediction, complete; nothing to do", out)
+            return previous
+        owned = True
+        marker.write_text(RUNNING)
+        todo = journal.todo(frames)
+        if journal.continued_after:
+            log.info(
+                "continuing %s: %d of %d frames done, from frame %s",
+                out,
+                journal.continued_after,
+                len(frames),
+                todo[:1],
             )
         device = _device(str(cfg.get("device", "cpu")))
         module = build_module(ckpt, ["predict"], postprocess=postprocess_overrides(cfg), where=str(cfg.ckpt))
@@ -232,65 +322,114 @@ def predict(cfg: DictConfig, out: Path) -> Dict[str, Any]:
         )
         if cfg.get("video"):
             videos = Videos(out / "video", cameras, float(cfg.get("fps") or footage.fps or 25.0))
-        records: List[Dict[str, Any]] = []
+            if journal.done:
+                to_drawn = (lambda p: p) if alignment is None else alignment.to_aligned
+                redraw_videos(videos, footage, journal, cams, to_drawn, convention.limbs, num_joints)
         batch_size = max(1, int(cfg.get("batch_size", 1)))
         tic = time.perf_counter()
-        bar = tqdm(total=len(frames), unit="frame", desc="predict", disable=not cfg.get("progress_bar", True))
-        for start in range(0, len(frames), batch_size):
-            chunk = frames[start : start + batch_size]
-            views = [footage.read(f) for f in chunk]
-            samples = [
-                make_sample(v, cams, affines, input_size, space, f, num_joints, {"frame": f})
-                for v, f in zip(views, chunk)
-            ]
-            batch = {
-                k: (v.to(device) if isinstance(v, torch.Tensor) else v) for k, v in collate_samples(samples).items()
-            }
-            pred = module.predict_poses(batch)
-            for b, f in enumerate(chunk):
-                keep = pred["pred_valid"][b].cpu()
-                poses = pred["pred_poses"][b].cpu()[keep].double().numpy()  # (P, J, 3)
-                scores = pred["pred_scores"][b].cpu()[keep].double().numpy()  # (P,)
-                records.append(
-                    {
-                        "frame": f,
-                        "frame_id": footage.frame_ids[f],
-                        "files": footage.files(f),
-                        "poses": poses if alignment is None else alignment.to_original(poses),  # the user's frame
-                        "scores": scores,
-                    }
-                )
-                if cfg.get("viz") or videos is not None:
-                    drawn = draw_overlays(views[b], poses, cams, convention.limbs)
-                    if videos is not None:
-                        videos.write(drawn)
-                    if cfg.get("viz"):
-                        write_frame_viz(out / "viz", f, drawn, cameras, poses, bool(cfg.get("viz_3d", True)))
+        bar = tqdm(
+            total=len(frames),
+            initial=len(frames) - len(todo),
+            unit="frame",
+            desc="predict",
+            disable=not cfg.get("progress_bar", True),
+        )
+        stop: Optional[UnreadableFrame] = None  # on_bad_frame=error: the bad view to stop at
+        predicted = 0
+        for start in range(0, len(todo), batch_size):
+            chunk = todo[start : start + batch_size]
+            read = [footage.read_views(f) for f in chunk]  # per frame: V images (None: unreadable), problems
+            first_bad = next((i for i, (_, bad) in enumerate(read) if bad), None)
+            if policy == "error" and first_bad is not None:
+                stop = read[first_bad][1][0]
+                chunk, read = chunk[:first_bad], read[:first_bad]  # the frames before it are kept
+            good = [i for i, (_, bad) in enumerate(read) if not bad]
+            lines: Dict[int, Dict[str, Any]] = {}
+            drawn_views: Dict[int, List[np.ndarray]] = {}
+            if good:
+                samples = [
+                    make_sample(read[i][0], cams, affines, input_size, space, chunk[i], num_joints, {"frame": chunk[i]})
+                    for i in good
+                ]
+                batch = {
+                    k: (v.to(device) if isinstance(v, torch.Tensor) else v) for k, v in collate_samples(samples).items()
+                }
+                pred = module.predict_poses(batch)
+                for b, i in enumerate(good):
+                    f, views = chunk[i], read[i][0]
+                    keep = pred["pred_valid"][b].cpu()
+                    poses = pred["pred_poses"][b].cpu()[keep].double().numpy()  # (P, J, 3)
+                    scores = pred["pred_scores"][b].cpu()[keep].double().numpy()  # (P,)
+                    lines[i] = pose_line(
+                        f,
+                        footage.frame_ids[f],
+                        footage.files(f),
+                        poses if alignment is None else alignment.to_original(poses),  # the user's frame
+                        scores,
+                    )
+                    if cfg.get("viz") or videos is not None:
+                        drawn = draw_overlays(views, poses, cams, convention.limbs)
+                        drawn_views[i] = drawn
+                        if cfg.get("viz"):
+                            write_frame_viz(out / "viz", f, drawn, cameras, poses, bool(cfg.get("viz_3d", True)))
+            for i, (images, bad) in enumerate(read):
+                if bad:
+                    f = chunk[i]
+                    lines[i] = skipped_line(f, footage.frame_ids[f], footage.files(f), [e.view.as_dict() for e in bad])
+                    if journal.skipped + sum("skipped" in v for v in lines.values()) <= LOGGED_SKIPS:
+                        log.warning("frame %d skipped: %s", f, "; ".join(e.view.message() for e in bad))
+                if videos is not None:
+                    videos.write(drawn_views[i] if i in drawn_views else placeholder(images, cameras))
+            journal.append([lines[i] for i in range(len(chunk))])  # the frames' lines, in order, once done
+            predicted += len(good)
             bar.update(len(chunk))
+            if stop is not None:
+                break
         bar.close()
         seconds = time.perf_counter() - tic
+        if stop is not None:
+            raise stop
         footage.close()
-        npz, js = write_poses(out, records, convention, cameras, space, str(cfg.ckpt))
+        records: List[Dict[str, Any]] = []
+        skipped: List[Dict[str, Any]] = []
+        for line in journal.lines():
+            (skipped if "skipped" in line else records).append(as_record(line, num_joints))
+        npz, js = write_poses(out, records, convention, cameras, space, str(cfg.ckpt), skipped=skipped)
         files = [str(npz), str(js)] + ([str(p) for p in videos.finish()] if videos is not None else [])
         videos = None
+        persons = sum(len(r["scores"]) for r in records)
+        summary = {
+            "frames": len(records),
+            "persons": persons,
+            "frames_skipped": len(skipped),
+            "skipped": skipped_views(skipped),
+            "continued_after": journal.continued_after,  # frames an interrupted run had done
+            "seconds": round(seconds, 2),
+            "fps": round(predicted / seconds, 2) if seconds > 0 else None,
+            "files": files + [str(journal.path)],
+        }
+        tmp = out / ".summary.json.partial"
+        tmp.write_text(json.dumps(summary, indent=1))
+        os.replace(tmp, out / "summary.json")
     except BaseException as exc:
         if videos is not None:
             videos.abort()
-        marker.write_text(
-            f"mvgformer-predict failed; the outputs here are not complete.\n\n"
-            f"{type(exc).__name__}: {exc}\n\n{traceback.format_exc()}"
-        )
+        if owned:
+            kept = ""
+            if journal is not None and journal.done:
+                kept = (
+                    f"The {len(journal.done)} frames done are kept in {journal.path}; the same command continues "
+                    f"after them (with on_bad_frame=skip, frames that cannot be read are skipped and recorded).\n\n"
+                )
+            marker.write_text(
+                f"mvgformer-predict failed; the outputs here are not complete.\n\n{kept}"
+                f"{type(exc).__name__}: {exc}\n\n{traceback.format_exc()}"
+            )
         raise
+    finally:
+        if journal is not None:
+            journal.close()
     marker.unlink()
-    persons = sum(len(r["scores"]) for r in records)
-    summary = {
-        "frames": len(records),
-        "persons": persons,
-        "seconds": round(seconds, 2),
-        "fps": round(len(records) / seconds, 2) if seconds > 0 else None,
-        "files": files,
-    }
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
 
 
@@ -302,8 +441,12 @@ def run(cfg: DictConfig) -> Dict[str, Any]:
     except ERRORS as exc:
         log.error("%s", exc)
         raise SystemExit(f"mvgformer-predict: {exc}") from None
+    skipped = summary.get("frames_skipped", 0)
+    note = f", {skipped} skipped (views that could not be read: {out / 'summary.json'})" if skipped else ""
+    again = summary.get("continued_after", 0)
+    note += f", continued after the {again} frames of an interrupted run" if again else ""
     echo(
-        f"{summary['frames']} frames, {summary['persons']} persons, {summary['fps']} frames/s; "
+        f"{summary['frames']} frames, {summary['persons']} persons, {summary['fps']} frames/s{note}; "
         f"poses: {out / 'poses.json'}, {out / 'poses.npz'}"
     )
     return summary

@@ -1,12 +1,14 @@
 """What ``mvgformer-predict`` writes: ``poses.npz`` and ``poses.json`` (see :mod:`.predict`),
-each written under a temporary name and renamed when complete."""
+each written under a temporary name and renamed when complete, from the run's journal
+(:mod:`.predict_resume`): the frames it predicted, and those it skipped with the camera, file
+and reason of each view that could not be read."""
 
 from __future__ import annotations
 
 import json
 import os
 from pathlib import Path
-from typing import Any, Dict, List, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, Sequence, Tuple
 
 import numpy as np
 
@@ -19,11 +21,36 @@ def _atomic_write(path: Path, write) -> None:
     os.replace(tmp, path)
 
 
+def skipped_views(skipped: Sequence[Mapping[str, Any]]) -> List[Dict[str, Any]]:
+    """One row per view of a skipped frame: ``frame``, ``frame_id``, ``camera``, ``file``, ``reason``."""
+    return [
+        {
+            "frame": int(r["frame"]),
+            "frame_id": int(r["frame_id"]),
+            **{k: str(v[k]) for k in ("camera", "file", "reason")},
+        }
+        for r in skipped
+        for v in r["skipped"]
+    ]
+
+
 def write_poses(
-    out: Path, records: List[Dict[str, Any]], convention, cameras: Sequence[Camera], space, ckpt_path: str
+    out: Path,
+    records: List[Dict[str, Any]],
+    convention,
+    cameras: Sequence[Camera],
+    space,
+    ckpt_path: str,
+    skipped: Sequence[Mapping[str, Any]] = (),
 ) -> Tuple[Path, Path]:
     """``poses.npz`` and ``poses.json`` from per-frame records (``frame``, ``frame_id``,
-    ``files``, ``poses`` (P, J, 3), ``scores`` (P,))."""
+    ``files``, ``poses`` (P, J, 3), ``scores`` (P,)) and the records of skipped frames
+    (``frame``, ``frame_id``, ``files``, ``skipped``: ``{camera, file, reason}`` per bad view).
+
+    ``poses.npz`` holds the skipped views as ``skipped_frame`` (K,) int64 (rig frames),
+    ``skipped_camera``, ``skipped_file``, ``skipped_reason`` (K,) str; ``poses.json`` as
+    ``skipped``, one entry per frame with its ``views``."""
+    bad = skipped_views(skipped)
     F, J = len(records), len(convention.joints)
     P = max([1] + [len(r["scores"]) for r in records])
     poses = np.zeros((F, P, J, 4), np.float32)
@@ -44,6 +71,10 @@ def write_poses(
         "units": np.array("mm"),
         "space_center": np.array(space[0]),
         "space_size": np.array(space[1]),
+        "skipped_frame": np.array([b["frame"] for b in bad], np.int64),
+        "skipped_camera": np.array([b["camera"] for b in bad], dtype=str),
+        "skipped_file": np.array([b["file"] for b in bad], dtype=str),
+        "skipped_reason": np.array([b["reason"] for b in bad], dtype=str),
     }
     npz, js = out / "poses.npz", out / "poses.json"
     _atomic_write(npz, lambda p: np.savez_compressed(open(p, "wb"), **arrays))
@@ -71,6 +102,10 @@ def write_poses(
                 ],
             }
             for r in records
+        ],
+        "skipped": [
+            {"frame": int(r["frame"]), "frame_id": int(r["frame_id"]), "views": [dict(v) for v in r["skipped"]]}
+            for r in skipped
         ],
     }
     _atomic_write(js, lambda p: p.write_text(json.dumps(document, indent=1)))
