@@ -2,6 +2,7 @@
 them, and the decoder layer by layer, on unseen synthetic frames (the test set's seed 1000).
 
     python benchmarks/diagnose_main_job.py outputs/study/mvgformer/checkpoints/best.ckpt [--frames 20]
+        [--rig shelf | campus | a calibration file] [--cameras CMU1]
 
 Prints (1) the 2D error of the heatmap maximum within 3 heatmap pixels of each true joint,
 for joints visible in the view (on their person's pixels) and occluded ones; (2) the MPJPE per
@@ -10,7 +11,8 @@ upper bound for anything built on these heatmaps); (3) per decoder layer, the MP
 queries assigned to each person (KNN, as in training) and of the best active query, and for the
 assigned queries' visible joints the 2D error of the layer's reference point (the projection of
 its input 3D joint) and of its refined 2D joint, and the mean view confidence of visible and of
-not-visible joints (uniform: 1 / V).
+not-visible joints (uniform: 1 / V); (4) the learning-free proposals' own recall (the share of the
+people with a proposal within 100 / 300 mm: what ``query_init=proposals`` starts from).
 
 With ``--gt-noise SIGMA`` the decoder starts from the true poses plus N(0, SIGMA) mm noise instead
 of the query grid (every query cycles over the frame's people): whether the layers refine from
@@ -26,9 +28,9 @@ import torch
 
 from _testset import in_domain_frames
 from mvgformer.data.collate import collate_samples
+from mvgformer.geometry.network_views import project_to_views, triangulate_from_views
 from mvgformer.lit import MVGFormerModule
 from mvgformer.model import assign
-from mvgformer.geometry.network_views import project_to_views, triangulate_from_views
 from mvgformer.model.queries import grid_anchors, noisy_gt_anchors
 from mvgformer.tasks.checkpoint import load_checkpoint
 
@@ -41,13 +43,15 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=20)
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--gt-noise", type=float, default=0.0, help="start from GT + N(0, sigma) mm (0: the query grid)")
+    ap.add_argument("--rig", default="panoptic", help="panoptic | shelf | campus | a calibration file")
+    ap.add_argument("--cameras", default=None, help="an arrangement (default CMU0 on panoptic, else all cameras)")
     a = ap.parse_args()
     torch.set_num_threads(1)
     ckpt = load_checkpoint(a.ckpt)
     module = MVGFormerModule(**ckpt["hyper_parameters"])
     module.load_state_dict(ckpt["state_dict"])
     module.eval()
-    ds = in_domain_frames(ckpt, a.frames, a.seed)
+    ds = in_domain_frames(ckpt, a.frames, a.seed, a.rig, a.cameras or ("CMU0" if a.rig == "panoptic" else None))
     W, H = ds.input_size
     bb = module.net.backbone
     e_vis, e_occ, oracle = [], [], []
@@ -56,6 +60,7 @@ def main() -> None:
     best_err = [[] for _ in range(layers)]
     ref_2d, uv_2d, conf_vis, conf_hid = ([[] for _ in range(layers)] for _ in range(4))
     captured = []
+    proposal_err = []  # per person, the nearest proposal's MPJPE (mm)
     noise = torch.Generator().manual_seed(0)
     if a.gt_noise > 0:
         module.net.query_init = "refine"  # from batch["init_poses"]
@@ -92,6 +97,10 @@ def main() -> None:
                 b["init_poses"] = noisy_gt_anchors(
                     module.net.Q, b["poses_3d"], b["person_valid"], a.gt_noise, grid, noise
                 )
+            found = module.net.proposals(b)
+            mine = found.poses[0][found.valid[0]]  # (K, J, 3)
+            near = (mine[:, None] - gt[None, :P]).norm(dim=-1).mean(-1).min(0).values if mine.shape[0] else None
+            proposal_err += near.tolist() if near is not None else [1e9] * P
             anchors = module.net.initial_anchors(b)
             pairs = assign(anchors, b["poses_3d"], b["person_valid"], "knn", module.assign_cfg["k"])
             captured.clear()
@@ -111,7 +120,7 @@ def main() -> None:
                 conf_vis[l] += conf[vis2].tolist()
                 conf_hid[l] += conf[~vis2].tolist()
                 prev = lo.pair_poses_3d[0]
-            for l, lo in enumerate(module.net(b).layers):
+            for l, lo in enumerate(module.net(b).layers[:layers]):
                 poses = lo.poses_3d[0][lo.active[0]]
                 best_err[l] += (poses[:, None] - gt[None, :P]).norm(dim=-1).mean(-1).min(0).values.tolist()
     ev, eo, orc = map(np.array, (e_vis, e_occ, oracle))
@@ -122,6 +131,11 @@ def main() -> None:
     print(
         f"oracle triangulation of the heatmap maxima: MPJPE per person median {np.median(orc):.1f} mm, "
         f"< 100 mm {np.mean(orc < 100):.2f}"
+    )
+    pe = np.array(proposal_err)
+    print(
+        f"proposals (learning-free): people with one within 100 mm {np.mean(pe < 100):.2f}, within 300 mm "
+        f"{np.mean(pe < 300):.2f}; nearest median {np.median(pe):.1f} mm"
     )
     for l in range(layers):
         print(

@@ -4,8 +4,10 @@ from the last decoder layer to the ranked detections, on unseen synthetic frames
     python benchmarks/recall_stages.py outputs/study/mvgformer/checkpoints/best.ckpt [--frames 100]
         [--filter-threshold 0.1] [--score-threshold 0.1] [--no-nms] [--rig campus] [--cameras CMU1]
 
-Stages, each a share of the true persons with a pose under 100 mm (and the median error of the
-nearest pose): (1) any of the Q queries after the last layer when no query is filtered between
+Stages, each a share of the true persons with a pose under 100 / 150 / 300 mm (and the median
+error of the nearest pose): (0) the learning-free proposals (:func:`mvgformer.proposals.propose`
+on the backbone's heatmaps: what ``query_init=proposals`` starts from) and each decoder layer's
+Q queries when none is filtered; (1) any of the Q queries after the last layer when no query is filtered between
 layers (every query refined by every layer); (2) any query still active after the between-layer
 filtering (the evaluation's forward); (3) any active query above the detection threshold; (4) any
 detection after NMS and the top-K cut, i.e. the AP100 criterion without the ranking (recall100).
@@ -69,7 +71,9 @@ def main() -> None:
         post["nms_keep"] = a.nms_keep
     cameras = a.cameras or ("CMU0" if a.rig == "panoptic" else None)
     ds = in_domain_frames(ckpt, a.frames, a.seed, a.rig, cameras)
-    stages: Dict[str, List[float]] = {k: [] for k in ("all queries", "active", "above threshold", "detections")}
+    names = ["proposals"] + [f"layer {l + 1}, all queries" for l in range(net.eval_layers)]
+    names += ["all queries", "active", "above threshold", "detections"]
+    stages: Dict[str, List[float]] = {k: [] for k in names}
     ap_eval, ap_oracle, ap_pick = PoseAP(), PoseAP(), PoseAP()
     n_det, n_dup = 0, 0
     with torch.no_grad():
@@ -77,8 +81,13 @@ def main() -> None:
             b = collate_samples([ds[i]])
             P = int(b["person_valid"][0].sum())
             gt, vis = b["poses_3d"][0, :P], b["joints_vis"][0, :P]
+            found = net.proposals(b)
+            stages["proposals"] += nearest(person_errors(found.poses[0][found.valid[0]], gt, vis), P)
             net.filter_queries = False
-            everything = net(b).last
+            unfiltered = net(b)
+            everything = unfiltered.last
+            for l, layer in enumerate(unfiltered.layers):
+                stages[f"layer {l + 1}, all queries"] += nearest(person_errors(layer.poses_3d[0], gt, vis), P)
             net.filter_queries = True
             last = net(b).last
             stages["all queries"] += nearest(person_errors(everything.poses_3d[0], gt, vis), P)
@@ -113,10 +122,13 @@ def main() -> None:
         f"{a.ckpt}: {a.frames} frames, filter_threshold {net.filter_threshold}, "
         f"score_threshold {post['score_threshold']}, nms {post['nms']}, nms_keep {post['nms_keep']}\n"
     )
-    print("| stage | persons with a pose < 100 mm | < 150 mm | median nearest (mm) |\n|---|---|---|---|")
+    print("| stage | persons with a pose < 100 mm | < 150 mm | < 300 mm | median nearest (mm) |\n|---|---|---|---|---|")
     for name, err in stages.items():
         e = np.array(err)
-        print(f"| {name} | {np.mean(e < 100):.3f} | {np.mean(e < 150):.3f} | {np.median(e):.1f} |")
+        print(
+            f"| {name} | {np.mean(e < 100):.3f} | {np.mean(e < 150):.3f} | {np.mean(e < 300):.3f} | "
+            f"{np.median(e):.1f} |"
+        )
     m, o, k = ap_eval.compute(), ap_oracle.compute(), ap_pick.compute()
     print("\n| detections | AP100 | recall100 | mAP | MPJPE (mm) |\n|---|---|---|---|---|")
     for name, r in (("as evaluated", m), ("oracle ranking", o), ("oracle pick in the NMS groups", k)):

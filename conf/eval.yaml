@@ -28,6 +28,8 @@ postprocess:                # overrides of the checkpoint's post-processing; nul
   num_nearby_joints: null
   max_detections: null
   nms_keep: null            # top | medoid | mean: what a group of duplicates reports (model.nms)
+eval_layers: null           # decoder layer applications (null: the checkpoint's); more than it was
+                            # trained with apply its last (or shared) layer again (model.net.eval_layers)
 table_metrics: [ap25, ap50, ap100, ap150, map, mpjpe, recall500]
 viz: false                  # write pictures for a few frames of every set
 viz_frames: 2               # how many frames per set (the first ones)

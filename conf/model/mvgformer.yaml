@@ -29,6 +29,8 @@ net:
   mask_outside_views: false
   level_correction: true
   share_layers: false          # one set of decoder weights for all layers
+  eval_layers: null            # layer applications at evaluation (null: num_layers); the extra ones
+                               # apply the last (or the shared) layer again
   embedding: person            # person | joint | human (appearance embedding of the queries)
   query_init: grid             # grid | refine | gt_noise | proposals (the learning-free pipeline's
                                # poses in the first num_proposals slots, the grid in the rest)

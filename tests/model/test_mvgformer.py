@@ -1,8 +1,8 @@
 import pytest
 import torch
 
-from mvgformer.model import assign
 from mvgformer.geometry.network_views import project_to_views
+from mvgformer.model import assign
 
 from .conftest import make_batch, tiny_model
 
@@ -199,3 +199,17 @@ def test_the_frozen_backbone_fast_path_matches_the_plain_forward(precision):
             assert (f - p).abs().max() > 0  # it did run in bfloat16
     with pytest.raises(ValueError, match="backbone_precision"):
         tiny_model(backbone_precision="fp8")
+
+
+def test_eval_layers_run_the_refinement_longer_at_evaluation_only(batch):
+    model = tiny_model(num_layers=2, eval_layers=4, share_layers=True).eval()
+    with torch.no_grad():
+        out = model(batch)
+    assert len(out.layers) == 4  # the shared layer applied twice more
+    moved = (out.layers[3].poses_3d - out.layers[1].poses_3d).abs().amax()
+    assert moved > 0  # the extra applications refine further
+    model.train()
+    pairs = assign(model.initial_anchors(batch), batch["poses_3d"], batch["person_valid"], "knn", 2)
+    assert len(model(batch, pairs).layers) == 2  # training: the layers it has
+    with pytest.raises(ValueError, match="eval_layers must be >= num_layers"):
+        tiny_model(num_layers=2, eval_layers=1)

@@ -88,6 +88,9 @@ class MVGFormer(nn.Module):
             ``view_weights_from`` on (the earlier ones: ``learned``), see
             :func:`~mvgformer.geometry.network_views.view_weights`; ``heatmap_window`` (odd,
             heatmap pixels) is the neighbourhood whose maximum the evidence reads.
+        eval_layers: layer applications at evaluation (None: ``num_layers``); those past the
+            last layer apply its weights again (with ``share_layers``: the one shared layer), so
+            the refinement can run longer than it was trained.
         space_center, space_size: default capture space (mm) when a batch has none.
         filter_threshold: between-layer filtering threshold at evaluation (the detections' own
             threshold is ``postprocess.score_threshold``).
@@ -138,8 +141,12 @@ class MVGFormer(nn.Module):
         proposal_copies: int = 1,
         proposal_jitter: float = 0.0,
         proposal_settings: Optional[Dict[str, Union[int, float]]] = None,
+        eval_layers: Optional[int] = None,
     ):
         super().__init__()
+        if eval_layers is not None and int(eval_layers) < num_layers:
+            raise ValueError(f"eval_layers must be >= num_layers ({num_layers}) or null, got {eval_layers}")
+        self.eval_layers = num_layers if eval_layers is None else int(eval_layers)
         if view_weights not in VIEW_WEIGHTS:
             raise ValueError(f"view_weights must be one of {VIEW_WEIGHTS}, got '{view_weights}'")
         if not 0 <= int(view_weights_from) <= num_layers:
@@ -352,8 +359,9 @@ class MVGFormer(nn.Module):
         view_conf = torch.zeros(B, V, Q * J, device=dev)
         filtering = self.filter_queries and pairs is None and not self.training
         official_flow = filtering and self.query_flow == "official"
-        for l in range(self.N):
-            layer = self.layers[0 if self.share_layers else l]
+        steps = self.eval_layers if pairs is None and not self.training else self.N
+        for l in range(steps):
+            layer = self.layers[0 if self.share_layers else min(l, self.N - 1)]
             tgt_a, pts = _gather_points(tgt_full, sel, J)
             pos_a, _ = _gather_points(pos, sel, J)
             ref_a, _ = _gather_points(ref_full, sel, J)

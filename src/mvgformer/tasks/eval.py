@@ -218,6 +218,8 @@ def evaluate_checkpoint(cfg: DictConfig, ckpt_path: str, out: Path, trainer=None
     size = plain(cfg.get("input_size")) or training_input_size(ckpt)
     shared = {"input_size": size} if size else {}
     net = plain(cfg.model.net) if cfg.get("model") is not None and cfg.model.get("net") is not None else None
+    if cfg.get("eval_layers") is not None:  # run the refinement longer than it was trained
+        net = {**(net or dict(ckpt["hyper_parameters"]["net"])), "eval_layers": int(cfg.eval_layers)}
     if trainer is None:
         from hydra.utils import instantiate
 
