@@ -9,7 +9,11 @@ sweep:
   # resume=true: the latest sweep of this name (its finished jobs are skipped, interrupted ones
   # resume from last.ckpt, failed ones run again; hydra.sweep.dir=DIR resumes DIR the same way)
   dir: ${mvgformer.sweep_dir:${oc.select:resume,false},${paths.log_dir}/${task_name}/multiruns/${oc.select:sweep_name,adhoc},${now:%Y-%m-%d_%H-%M-%S}}
-  subdir: ${hydra.job.num}
+  # a job's directory is chosen by its overrides, not its index (mvgformer.tasks.sweep_jobs): a
+  # resumed sweep (reordered, extended, shrunk) maps every job to its own directory, a finished
+  # job's directory is never entered again (its launch writes to .skipped/<job>), a new override
+  # set gets a new number
+  subdir: ${mvgformer.job_subdir:${hydra.sweep.dir},${hydra.job.num}}
 job:
   name: ${task_name}
   chdir: false

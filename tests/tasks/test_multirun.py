@@ -83,6 +83,17 @@ def test_the_monitored_metric_ranks_two_jobs_whose_results_differ(tmp_path):
         assert len(epochs) == 2 and objective == pytest.approx(min(epochs))  # mode min: the lower epoch
 
 
+def _hashes(root):
+    """sha256 of every file under ``root`` (relative path -> digest)."""
+    import hashlib
+
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
+
+
 def test_a_killed_multirun_resumes_skipping_finished_jobs_and_rerunning_failed_ones(tmp_path):
     """Three jobs: job 0 finishes, job 1 fails, job 2 is SIGKILLed mid-run (the sweep dies).
     The same command with resume=true: job 0 is skipped (its directory and checkpoint untouched),
@@ -116,13 +127,13 @@ def test_a_killed_multirun_resumes_skipping_finished_jobs_and_rerunning_failed_o
     assert not (interrupted / "metrics.json").exists()
     step_before = torch.load(interrupted / "checkpoints" / "last.ckpt", weights_only=True)["global_step"]
     assert 0 < step_before < 12
-    stamp = {p: p.stat().st_mtime_ns for p in (done, done / "checkpoints" / "best.ckpt", done / "metrics.json")}
+    stamp = _hashes(done)
     may_pass.touch()
 
     second = run_cli("train", [*command, "resume=true"], cwd=tmp_path, timeout=900)
     assert second.returncode == 0, second.stderr[-3000:]
     assert list((logs / "train" / "multiruns" / "adhoc").iterdir()) == [sweep]  # the same sweep directory
-    assert {p: p.stat().st_mtime_ns for p in stamp} == stamp  # job 0 skipped, untouched
+    assert _hashes(done) == stamp  # job 0 skipped: not one of its files written, .hydra/ included
     assert (failed / "metrics.json").is_file() and (failed / "error.previous.json").is_file()
     assert not (failed / "error.json").exists()
     assert "resuming from" in (interrupted / "train.log").read_text()

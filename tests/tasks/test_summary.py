@@ -166,3 +166,78 @@ def test_compare_merges_runs_that_differ_only_in_seed(tmp_path):
             assert means[key][metric] == pytest.approx(column.mean())
             assert stds[key][metric] == pytest.approx(column.std(ddof=1))
     assert bar_chart(means, ["CMU0"], "ap100", tmp_path / "bars.png", errors=stds).is_file()
+
+
+def _record(job: Path, overrides) -> None:
+    """The job's start record (what a sweep writes when the job starts)."""
+    (job / "job.json").write_text(json.dumps({"overrides": list(overrides)}))
+
+
+def test_rows_are_each_jobs_own_overrides_from_its_start_record(tmp_path):
+    """A later launch rewrote job 0's .hydra/overrides.yaml (what Hydra does before any task
+    runs); the row still shows the overrides job 0 ran with, from job.json. resume= is how a
+    job was run, not what it is: no column, and it does not split the seed groups."""
+    job0 = _job(tmp_path, 0, ["seed=5", "lr=2", "resume=true"], metrics={"objective": 1.0})
+    _record(job0, ["seed=0", "lr=1"])
+    job1 = _job(tmp_path, 1, ["seed=1", "lr=1", "resume=true"], metrics={"objective": 3.0})
+    _record(job1, ["seed=1", "lr=1"])
+    _record(_job(tmp_path, 2, ["seed=2", "lr=1"], metrics={"objective": 8.0}), ["seed=2", "lr=1"])
+    scratch = tmp_path / ".skipped" / "0"  # a skipped launch's Hydra files: not a job
+    (scratch / ".hydra").mkdir(parents=True)
+    OmegaConf.save(OmegaConf.create(["seed=0", "lr=1"]), scratch / ".hydra" / "overrides.yaml")
+    summarize(tmp_path)
+    rows = list(csv.DictReader((tmp_path / "summary.csv").open()))
+    jobs = [r for r in rows if not r["job"].startswith("group")]
+    assert [(r["job"], r["seed"], r["lr"]) for r in jobs] == [("0", "0", "1"), ("1", "1", "1"), ("2", "2", "1")]
+    assert "resume" not in rows[0]
+    (mean,) = [r for r in rows if r["job"] == "group 0" and r["status"] == "mean"]
+    assert float(mean["objective"]) == pytest.approx((1.0 + 3.0 + 8.0) / 3) and len(rows) == 3 + 3
+
+
+def test_the_callback_writes_nothing_into_another_jobs_directory(tmp_path):
+    """on_job_end of a launch whose directory is recorded with other overrides (refused) or is a
+    skipped launch's scratch directory leaves every job file as it was; its own job gets its record."""
+    import hashlib
+
+    sweep = tmp_path / "sweep"
+    other = _job(sweep, 0, ["seed=0"], metrics={"objective": 2.0})
+    _record(other, ["seed=0"])
+    (other / "job_return.json").write_text(json.dumps({"status": "COMPLETED", "return_value": 2.0}))
+    scratch = sweep / ".skipped" / "0"
+    scratch.mkdir(parents=True)
+    own = _job(sweep, 1, ["seed=1"])
+    _record(own, ["seed=1"])
+
+    def digest():
+        return {str(p): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(other.rglob("*")) if p.is_file()}
+
+    def config(job, overrides):
+        return OmegaConf.create(
+            {
+                "hydra": {
+                    "mode": "MULTIRUN",
+                    "runtime": {"output_dir": str(job)},
+                    "sweep": {"dir": str(sweep)},
+                    "overrides": {"task": list(overrides)},
+                }
+            }
+        )
+
+    before = digest()
+    callback = SweepSummary()
+    failed = SimpleNamespace(status=SimpleNamespace(name="FAILED"), _return_value=RuntimeError("refused"))
+    callback.on_job_end(config(other, ["seed=0", "lr=9"]), failed)
+    callback.on_job_end(
+        config(scratch, ["seed=0"]), SimpleNamespace(status=SimpleNamespace(name="COMPLETED"), _return_value=2.0)
+    )
+    assert digest() == before and sorted(p.name for p in scratch.iterdir()) == []
+    callback.on_job_end(
+        config(own, ["seed=1", "resume=true"]),
+        SimpleNamespace(status=SimpleNamespace(name="COMPLETED"), _return_value=0.5),
+    )
+    assert json.loads((own / "job_return.json").read_text())["return_value"] == 0.5
+    rows = list(csv.DictReader((sweep / "summary.csv").open()))
+    assert [(r["job"], r["status"], r["objective"]) for r in rows if not r["job"].startswith("group")] == [
+        ("0", "ok", "2.0"),
+        ("1", "ok", "0.5"),
+    ]

@@ -60,6 +60,10 @@ def _register_resolvers() -> None:
         OmegaConf.register_new_resolver("mvgformer.sweep_dir", sweep_dir)
     if not OmegaConf.has_resolver("mvgformer.mkdir"):  # a folder that must exist before Hydra makes it
         OmegaConf.register_new_resolver("mvgformer.mkdir", make_dir)
+    if not OmegaConf.has_resolver("mvgformer.job_subdir"):  # a sweep job's directory, by its overrides
+        from .sweep_jobs import job_subdir
+
+        OmegaConf.register_new_resolver("mvgformer.job_subdir", job_subdir)
     if not OmegaConf.has_resolver("mvgformer.panoptic_sequences"):  # the reader's published lists
         OmegaConf.register_new_resolver("mvgformer.panoptic_sequences", panoptic_sequences)
     if not OmegaConf.has_resolver("mvgformer.predict_dir"):  # predict: the unfinished run of this command

@@ -1,6 +1,7 @@
 """The Hydra app wrapper of every entry point (``conf/<name>.yaml``; sweeps are the ordinary
-config group ``conf/sweep/``), with the DDP child-rank short cut and the warnings this project
-silences on purpose.
+config group ``conf/sweep/``), with the DDP child-rank short cut, the multirun job check of
+:mod:`.sweep_jobs` (a finished job is skipped, another job's directory refused) and the warnings
+this project silences on purpose.
 """
 
 from __future__ import annotations
@@ -34,8 +35,27 @@ def hydra_app(config_name: str, task: Callable[[DictConfig], Any]) -> None:
             f"checkout with `pip install -e .`"
         )
     config_tools.register_config_store()
-    hydra.main(config_path=str(directory), config_name=config_name, version_base="1.3")(task)()
+    hydra.main(config_path=str(directory), config_name=config_name, version_base="1.3")(sweep_job(task))()
     return None
+
+
+def sweep_job(task: Callable[[DictConfig], Any]) -> Callable[[DictConfig], Any]:
+    """``task`` that, in a multirun, first runs :func:`.sweep_jobs.begin_job`: a job that finished
+    before returns its recorded result without running ``task``; a directory that belongs to
+    another job raises :class:`.sweep_jobs.JobDirectoryConflict` (nothing written into it)."""
+    import functools
+
+    @functools.wraps(task)
+    def run(cfg: DictConfig) -> Any:
+        if is_multirun():
+            from .sweep_jobs import begin_job
+
+            finished = begin_job()
+            if finished is not None:
+                return finished
+        return task(cfg)
+
+    return run
 
 
 def is_multirun() -> bool:

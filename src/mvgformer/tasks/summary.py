@@ -1,7 +1,8 @@
 """The multirun summary: a Hydra callback writing ``summary.csv`` and ``summary.md``.
 
 One row per job of the sweep directory: its number, status (``ok`` / ``failed`` / ``no
-metrics``), one column per override, the objective (the value returned to the sweeper) and
+metrics``), one column per override of the job's own record (its start record ``job.json``,
+:mod:`.sweep_jobs`; ``resume=`` left out), the objective (the value returned to the sweeper) and
 the metrics of its ``metrics.json``. When jobs differ in ``seed``, the jobs that differ only in
 ``seed`` form a group: ``summary.csv`` gives each job its ``group`` and adds three rows per
 group (``mean``, ``std`` (sample standard deviation, n - 1), ``n``) over its ``ok`` jobs, and
@@ -29,12 +30,18 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from .reporting import markdown_table, read_json, write_csv, write_json
+from .sweep_jobs import (
+    ERROR_FILE,
+    METRICS_FILE,
+    RECORD_FILE,
+    REFUSED_FILE,
+    RETURN_FILE,
+    defining_overrides,
+    hands_off,
+    recorded_overrides,
+)
 
 log = logging.getLogger(__name__)
-
-METRICS_FILE = "metrics.json"
-ERROR_FILE = "error.json"
-RETURN_FILE = "job_return.json"
 
 
 def _is_multirun(config: DictConfig) -> bool:
@@ -53,8 +60,13 @@ def _float(value: Any) -> Optional[float]:
 
 
 def job_dirs(sweep_dir: Path) -> List[Path]:
-    """Job directories of a sweep (those with ``.hydra/overrides.yaml``), by job number."""
-    dirs = [p.parent.parent for p in Path(sweep_dir).glob("*/.hydra/overrides.yaml")]
+    """Job directories of a sweep (those with a start record ``job.json`` or, in older sweeps,
+    ``.hydra/overrides.yaml``), by job number; the scratch directories of skipped launches
+    (``.skipped/``) are not jobs."""
+    sweep_dir = Path(sweep_dir)
+    dirs = {p.parent for p in sweep_dir.glob(f"*/{RECORD_FILE}")}
+    dirs |= {p.parent.parent for p in sweep_dir.glob("*/.hydra/overrides.yaml")}
+    dirs = [d for d in dirs if not d.name.startswith(".")]
 
     def order(p: Path):
         return (0, int(p.name), "") if p.name.isdigit() else (1, 0, p.name)
@@ -65,7 +77,7 @@ def job_dirs(sweep_dir: Path) -> List[Path]:
 def read_job(job_dir: Path) -> Dict[str, Any]:
     """One row: ``job``, ``status``, ``overrides`` (key -> value), ``objective``, ``metrics``, ``error``."""
     overrides: Dict[str, str] = {}
-    for item in OmegaConf.to_container(OmegaConf.load(job_dir / ".hydra" / "overrides.yaml")) or []:
+    for item in defining_overrides(recorded_overrides(job_dir) or []):
         key, _, value = str(item).partition("=")
         overrides[key.lstrip("+~")] = value
     metrics = read_json(job_dir / METRICS_FILE) if (job_dir / METRICS_FILE).is_file() else {}
@@ -181,6 +193,10 @@ def summarize(
         "",
         markdown_table(md_header, md_rows),
     ]
+    refused = sweep_dir / REFUSED_FILE
+    if refused.is_file():
+        count = sum(1 for line in refused.read_text().splitlines() if line.strip())
+        lines[4:4] = ["", f"Refused launches (into a directory of another job): {count}, listed in {REFUSED_FILE}."]
     if groups:
         shown = [k for k in varying if k != SEED_KEY]
 
@@ -229,10 +245,14 @@ class SweepSummary(Callback):
             job_dir = Path(str(config.hydra.runtime.output_dir))
             status = getattr(job_return.status, "name", str(job_return.status))
             value = getattr(job_return, "_return_value", None)
-            overrides = OmegaConf.select(config, "hydra.overrides.task", default=None)
+            node = OmegaConf.select(config, "hydra.overrides.task", default=None)
+            overrides = None if node is None else [str(o) for o in OmegaConf.to_container(node, resolve=False)]
+            if hands_off(job_dir, overrides):  # a skipped or refused launch: another job's directory
+                summarize(Path(str(config.hydra.sweep.dir)), self.md_metrics, self.name)
+                return
             record: Dict[str, Any] = {"status": status}
-            if overrides is not None:  # what a resumed sweep checks the job directory against
-                record["overrides"] = [str(o) for o in overrides]
+            if overrides is not None:
+                record["overrides"] = overrides
             if isinstance(value, BaseException):
                 if not (job_dir / ERROR_FILE).is_file():
                     tb = "".join(traceback.format_exception(type(value), value, value.__traceback__))

@@ -31,7 +31,7 @@ from .ddp import hand_over_to_ddp_children
 from .hydra_app import hydra_app, is_multirun, quiet_known_warnings
 from .locations import output_dir
 from .pretrain import ensure_backbone, read_backbone_weights
-from .reporting import read_json, write_json
+from .reporting import write_json
 
 log = logging.getLogger(__name__)
 
@@ -165,56 +165,34 @@ def objective(cfg: DictConfig, metrics: Dict[str, Any], fit_metrics: Dict[str, A
     return float("nan")
 
 
-def resume_job(cfg: DictConfig) -> Optional[float]:
-    """A multirun job started again in a sweep directory that already holds it (``resume=true``,
-    or ``hydra.sweep.dir=`` an earlier sweep): a finished job is skipped (its objective is read
-    back from ``metrics.json``), an interrupted one resumes from its ``last.ckpt``, a failed one
-    runs again (its old ``error.json`` kept as ``error.previous.json``). A job directory whose
-    recorded overrides differ from this job's is an error. Returns the objective of a skipped job.
+def resume_job(cfg: DictConfig) -> None:
+    """A multirun job started again in its own directory, one that did not finish (a sweep
+    started again with ``resume=true`` or ``hydra.sweep.dir=`` an earlier sweep): a failed job
+    runs again (its old ``error.json`` kept as ``error.previous.json``), an interrupted one
+    resumes from its ``last.ckpt``. Which directory is the job's, and skipping the finished jobs
+    without entering their directories, is :mod:`.sweep_jobs`'s (checked before this runs).
     """
-    from hydra.core.hydra_config import HydraConfig
-
-    from .summary import RETURN_FILE
-
     out = Path(str(cfg.paths.output_dir))
-
-    def job_overrides(items):  # what defines the job (resume=true is how it is run, not what)
-        return None if items is None else [str(o) for o in items if not str(o).startswith("resume=")]
-
-    current = job_overrides(HydraConfig.get().overrides.task)
-    previous = read_json(out / RETURN_FILE) if (out / RETURN_FILE).is_file() else None
-    if previous is not None and job_overrides(previous.get("overrides")) not in (None, current):
-        raise ValueError(
-            f"{out}: this job directory ran other overrides ({previous['overrides']}) than this job ({current}); "
-            "resume a sweep with the command that started it"
-        )
     if (out / ERROR_FILE).is_file():
         os.replace(out / ERROR_FILE, out / "error.previous.json")
         log.info("resume: job %s failed before; running it again", out.name)
-        return None
-    if previous is not None and previous.get("status") == "COMPLETED" and (out / METRICS_FILE).is_file():
-        done = read_json(out / METRICS_FILE)
-        log.info("resume: job %s finished before; skipped (objective %s)", out.name, done.get("objective"))
-        value = done.get("objective")
-        return float("nan") if value is None else float(value)
+        return
     last = out / "checkpoints" / "last.ckpt"
     if last.is_file() and not cfg.get("ckpt_path"):
         set_value(cfg, "ckpt_path", str(last))
         log.info("resume: job %s was interrupted; resuming from %s", out.name, last)
-    return None
 
 
 def run(cfg: DictConfig) -> float:
     """The Hydra task: train, return the objective. Under a multirun a failing job is recorded
-    in ``error.json`` of its directory and returns NaN, so the other jobs still run; a sweep
-    started again in its directory skips, resumes or re-runs each job (:func:`resume_job`)."""
+    in ``error.json`` of its own directory and returns NaN, so the other jobs still run; a sweep
+    started again in its directory skips each finished job, resumes each interrupted one and
+    re-runs each failed one (:mod:`.sweep_jobs`, :func:`resume_job`)."""
     if not is_multirun():
         metrics, _ = train(cfg)
         return metrics["objective"]
     try:
-        skipped = resume_job(cfg)
-        if skipped is not None:
-            return skipped
+        resume_job(cfg)
         metrics, _ = train(cfg)
         return metrics["objective"]
     except Exception as exc:  # noqa: BLE001 - a sweep goes on with the other jobs
@@ -222,7 +200,7 @@ def run(cfg: DictConfig) -> float:
         root = exc
         while root.__cause__ is not None:  # Hydra wraps instantiation errors
             root = root.__cause__
-        try:
+        try:  # the job's own directory: sweep_jobs.begin_job checked it before the task started
             write_json(
                 Path(str(cfg.paths.output_dir)) / ERROR_FILE,
                 {"error": f"{type(root).__name__}: {root}", "traceback": traceback.format_exc()},
