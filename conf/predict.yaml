@@ -41,9 +41,11 @@ frames: null                # START:STOP:STEP over the rig's frames, e.g. frames
                             # or one frame index (frames=-1: the last)
 space: auto                 # the capture space {center, size} in mm; auto: the floor the cameras see well,
                             # training: the checkpoint's training-space size (docs/your_own_cameras.md)
-align: false                # run in a z-up world with the floor at z = 0 (mvgformer-calib align); poses are
-                            # written in the calibration's own frame
+align: false                # run in a z-up world with the floor at z = 0 (mvgformer-calib align); every output
+                            # (poses, capture space, pictures) is written in the calibration's own frame, with
+                            # the alignment recorded (poses.npz / poses.json / summary.json)
 align_up: null              # with align: the world's up axis (+x, -y, ...); null: estimated from the cameras
+                            # (refused, asking for align_up, when they do not determine it)
 align_floor: null           # with align: the floor's height along up in the calibration's world, mm (null: 0)
 input_size: null            # [W, H] network input; null: the checkpoint's training input size
 batch_size: 1

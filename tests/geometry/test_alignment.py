@@ -1,7 +1,14 @@
 """World alignment: rigs written in camera 0's frame or in a randomly rotated world come back
 z-up (camera centres within 1 mm after removing yaw and origin), the floor goes to z = 0, pixels
 do not change (checked with OpenCV's projectPoints), and the tilt warning appears exactly when
-the world is tilted."""
+the world is tilted.
+
+The up estimate on seeded random rigs of each kind a user may have (a generator with a few
+degrees of camera roll, as real rigs have: CMU Panoptic's 31 cameras 2.7 deg rms, 5.4 at most),
+in a z-up world and in camera 0's frame, against the up the generator built them with: each is
+right within the kind's stated tolerance and within its own reported uncertainty, or reported
+ambiguous (which the kinds whose orientations do not fix up always are); never a confident
+wrong answer."""
 
 from __future__ import annotations
 
@@ -180,3 +187,213 @@ def test_an_estimate_near_a_world_axis_snaps_to_it():
     np.testing.assert_allclose(snap_to_axis(np.array([0.05, -0.9987, 0.0])), [0, -1, 0])
     steep = in_world(z_up_rig(), Rotation.from_euler("x", 8, degrees=True).as_matrix(), np.zeros(3))
     assert not np.allclose(align_cameras(steep)[1].Q, np.eye(3))
+
+
+# ----------------------------------------------------------------------------- random rigs
+ROLL_SD = 2.0  # deg, the cameras' roll noise (clipped at 3 sd)
+
+
+def camera(name: str, centre, yaw: float, pitch: float, roll: float) -> Camera:
+    """A camera of a z-up world at ``centre`` (mm) looking along ``yaw`` (deg about z), ``pitch``
+    deg below the horizon, rolled by ``roll`` deg about its optical axis (positive: image
+    clockwise)."""
+    y, p, r = (math.radians(v) for v in (yaw, pitch, roll))
+    forward = np.array([math.cos(p) * math.cos(y), math.cos(p) * math.sin(y), -math.sin(p)])
+    right = np.array([math.sin(y), -math.cos(y), 0.0])  # horizontal, forward x z-up
+    down = np.cross(forward, right)
+    turn = np.array([[math.cos(r), -math.sin(r), 0.0], [math.sin(r), math.cos(r), 0.0], [0.0, 0.0, 1.0]])
+    R = turn @ np.stack([right, down, forward])
+    K = np.array([[1200.0, 0, 960], [0, 1200.0, 540], [0, 0, 1]])
+    return Camera(name, K, R, -R @ np.asarray(centre, float), np.zeros(5), 1920, 1080)
+
+
+def _on_circle(angle: float, radius: float, height: float) -> list:
+    a = math.radians(angle)
+    return [radius * math.cos(a), radius * math.sin(a), height]
+
+
+def random_rig(kind: str, rng: np.random.Generator) -> list:
+    """Cameras of one kind in a z-up world (see KINDS)."""
+
+    def roll() -> float:
+        return float(np.clip(rng.normal(0.0, ROLL_SD), -3 * ROLL_SD, 3 * ROLL_SD))
+
+    def upright(name, angle, pitch):  # on a 4 m circle, facing its centre give or take
+        return camera(
+            name, _on_circle(angle, 4000, rng.uniform(1000, 3000)), angle + 180 + rng.uniform(-10, 10), pitch, roll()
+        )
+
+    def portrait(angle):
+        side = float(rng.choice([-90.0, 90.0]))
+        return camera(
+            "portrait", _on_circle(angle, 4000, rng.uniform(1000, 3000)), angle + 180, rng.uniform(0, 40), side + roll()
+        )
+
+    if kind == "rolled ring":
+        n = int(rng.integers(3, 9))
+        return [upright(f"c{k}", 360 * k / n + rng.uniform(-20, 20), rng.uniform(-10, 45)) for k in range(n)]
+    if kind == "ceiling":  # 60-90 deg down from 3-4.5 m: image-up nearly horizontal
+        n = int(rng.integers(3, 9))
+        return [
+            camera(
+                f"c{k}",
+                _on_circle(360 * k / n + rng.uniform(-20, 20), 2000, rng.uniform(3000, 4500)),
+                360 * k / n + 180 + rng.uniform(-30, 30),
+                rng.uniform(60, 90),
+                roll(),
+            )
+            for k in range(n)
+        ]
+    if kind == "nearly straight down":  # 2-6 cameras within 4 deg of straight down, each its own yaw
+        n = int(rng.integers(2, 7))
+        return [
+            camera(
+                f"c{k}", [*rng.uniform(-2000, 2000, 2), 3500.0], rng.uniform(0, 360), 90 + rng.uniform(-4, 4), roll()
+            )
+            for k in range(n)
+        ]
+    if kind == "portrait on a 90 deg arc":
+        cams = [upright(f"c{k}", 45 * k + rng.uniform(-5, 5), rng.uniform(0, 40)) for k in range(3)]
+        cams.insert(int(rng.integers(0, 4)), portrait(rng.uniform(0, 90)))
+        return cams
+    if kind == "portrait in a ring of four":
+        cams = [upright(f"c{k}", 90 * k + rng.uniform(-15, 15), rng.uniform(0, 40)) for k in range(4)]
+        cams.insert(int(rng.integers(0, 5)), portrait(rng.uniform(0, 360)))
+        return cams
+    if kind == "parallel pair":  # one orientation, pitched 20 deg down, 30 cm apart
+        yaw, r = rng.uniform(0, 360), roll()
+        return [camera(f"c{k}", [300.0 * k, 0.0, 1500.0], yaw, 20.0, r) for k in range(2)]
+    if kind == "parallel ceiling":  # one orientation, straight down
+        yaw, r = rng.uniform(0, 360), roll()
+        return [camera(f"c{k}", [1000.0 * k, 0.0, 3500.0], yaw, 90.0, r) for k in range(int(rng.integers(2, 5)))]
+    if kind == "single":
+        return [camera("c0", [0.0, 0.0, 2000.0], rng.uniform(0, 360), rng.uniform(-10, 80), roll())]
+    raise ValueError(kind)
+
+
+# kind: (tolerance in deg of a confident answer, the least share of confident answers); None:
+# the orientations do not fix up, every answer must be "ambiguous". Measured over seeds 0-299 in
+# both frames (600 rigs a kind): largest errors 4.8 deg (rolled ring), 1.6 (ceiling), 0.3 (nearly
+# straight down), 7.0 (portrait on the arc), 4.5 (portrait in the ring), never above the reported
+# uncertainty; confident shares 99.2, 99.7, 67.7, 88.5, 100 %; the last three kinds 0 %.
+KINDS = {
+    "rolled ring": (6.0, 0.9),
+    "ceiling": (3.0, 0.9),
+    "nearly straight down": (1.0, 0.5),
+    "portrait on a 90 deg arc": (8.0, 0.6),
+    "portrait in a ring of four": (6.0, 0.9),
+    "parallel pair": None,
+    "parallel ceiling": None,
+    "single": None,
+}
+FRAMES = ("z-up", "camera 0")
+
+
+def in_frame(cams: list, frame: str):
+    """(cameras, their world's true up (3,)) in the z-up world or in camera 0's frame."""
+    if frame == "z-up":
+        return cams, np.array([0.0, 0.0, 1.0])
+    return camera0_frame(cams), cams[0].R @ np.array([0.0, 0.0, 1.0])
+
+
+def degrees_between(a, b) -> float:
+    return math.degrees(math.acos(float(np.clip(np.dot(a, b) / np.linalg.norm(a) / np.linalg.norm(b), -1, 1))))
+
+
+def check_kind(kind: str, frame: str, seeds) -> None:
+    """Every rig of ``kind``: aligned along an up right within the tolerance, or refused (align
+    asks for up=); then the report: refused rigs are ambiguous, the others right within their
+    own uncertainty, which is under the ambiguity line."""
+    expect = KINDS[kind]
+    rigs = [in_frame(random_rig(kind, np.random.default_rng(seed)), frame) for seed in seeds]
+    refused, failures = [], []
+    for seed, (cams, truth) in zip(seeds, rigs):
+        error = degrees_between(estimate_up(cams), truth)
+        try:
+            align_cameras(cams)
+        except ValueError as exc:  # the cameras cannot tell: align refuses rather than guess
+            assert "do not determine" in str(exc) and "up=+z" in str(exc), exc
+            refused.append(seed)
+            continue
+        if expect is None or error > expect[0]:
+            failures.append((seed, round(error, 1)))
+    assert not failures, f"{kind} ({frame}): aligned along a wrong up (seed, error in deg): {failures}"
+    if expect is not None:
+        confident = len(seeds) - len(refused)
+        assert confident >= expect[1] * len(seeds), f"{kind} ({frame}): only {confident} of {len(seeds)} confident"
+
+    from mvgformer.geometry.up_direction import AMBIGUOUS_DEG, up_estimate
+
+    for seed, (cams, truth) in zip(seeds, rigs):
+        report = up_estimate(cams)
+        assert report.ambiguous == (seed in refused), (seed, report)
+        if report.ambiguous:
+            assert report.uncertainty_deg > AMBIGUOUS_DEG and report.reason, (seed, report)
+        else:
+            assert degrees_between(report.up, truth) <= report.uncertainty_deg <= AMBIGUOUS_DEG, (seed, report)
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_up_on_random_rigs_is_right_or_ambiguous(kind, frame):
+    check_kind(kind, frame, range(12))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("frame", FRAMES)
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_up_on_many_random_rigs_is_right_or_ambiguous(kind, frame):
+    check_kind(kind, frame, range(12, 112))
+
+
+def test_ceiling_cameras_in_a_z_up_world_need_no_turning():
+    """The review's case: ceiling cameras in a correct z-up world were turned upside down half of
+    the time; now the alignment leaves them where they are (up snaps to +z)."""
+    for seed in range(20):
+        cams = random_rig("ceiling", np.random.default_rng(seed))
+        aligned, alignment = align_cameras(cams)
+        np.testing.assert_allclose(alignment.Q, np.eye(3), atol=1e-12)
+        np.testing.assert_allclose(centres(aligned), centres(cams), atol=1e-6)
+
+
+def test_one_rolled_camera_does_not_tilt_the_others_answer():
+    """A portrait camera among upright ones is named as the camera that does not fit; the answer
+    is the upright cameras' own (to within their roll noise)."""
+    from mvgformer.geometry.up_direction import up_estimate
+
+    rolls = (1.5, -1.0, 2.0)  # deg: upright, give or take
+    upright_only = [camera(f"c{k}", _on_circle(45 * k, 4000, 2000), 45 * k + 180, 15.0, rolls[k]) for k in range(3)]
+    with_portrait = upright_only + [camera("portrait", _on_circle(20, 4000, 1500), 200, 10.0, 90.0)]
+    a, b = up_estimate(upright_only), up_estimate(with_portrait)
+    assert b.outliers == ("portrait",) and not b.ambiguous
+    assert degrees_between(a.up, b.up) < 0.5
+    assert degrees_between(b.up, [0, 0, 1]) < b.uncertainty_deg
+
+
+def test_an_ambiguous_rig_is_refused_unless_up_is_given():
+    cams = random_rig("parallel pair", np.random.default_rng(0))
+    with pytest.raises(ValueError) as err:
+        align_cameras(cams, where="pair.toml")
+    text = str(err.value)
+    assert text.startswith("pair.toml: ") and "parallel" in text and "uncertain by" in text and "up=+z" in text
+    warning = tilt_warning(cams, "pair.toml")  # calib show / predict without align say it too
+    assert warning is not None and "cannot be checked" in warning and "up=" in warning
+    aligned, alignment = align_cameras(cams, up=parse_up("+z"))  # given: no estimate, no question
+    np.testing.assert_allclose(alignment.Q, np.eye(3), atol=1e-12)
+
+
+def test_the_alignment_records_its_rotation_and_offset():
+    """The record says X_aligned = rotation @ X + offset; checked on points with numpy."""
+    rig = z_up_rig()
+    tilted, Q = random_world(rig)
+    d = np.array([3000.0, -7000.0, 2500.0])
+    alignment = world_alignment(tilted, floor=float(np.array([0.0, 0, 1]) @ Q.T @ d))
+    record = alignment.record()
+    R, offset = np.array(record["rotation"]), np.array(record["offset"])
+    np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-8)
+    X = np.array([[1200.0, -300.0, 900.0], [500.0, 200.0, 1700.0]])  # in the z-up world
+    tilted_X = X @ Q.T + d
+    # z-up again: heights as in the rig (up to a yaw about z: only z is compared)
+    np.testing.assert_allclose((tilted_X @ R.T + offset)[:, 2], X[:, 2], atol=1.0)
+    np.testing.assert_allclose(record["up"], Q @ [0, 0, 1.0], atol=1e-3)
+    assert record["up_from"] == "estimated" and 0 < record["up_uncertainty_deg"] < 10

@@ -1,6 +1,7 @@
 """``mvgformer-calib align floor=auto``: the floor from the ankles of the people that the packaged
 model finds in synthetic footage, rendered through the example rig (z-up, floor at z = 0) whose
-calibration is then written with the origin 1.234 m above the floor."""
+calibration is then written with the origin 1.234 m above the floor. Up is not given: the
+estimate from the cameras is what the floor is measured along."""
 
 from __future__ import annotations
 
@@ -16,10 +17,18 @@ from .conftest import one_thread
 SHIFT = 1234.0
 
 
-# the issue's target is 30 mm; the packaged model's ankles (MPJPE ~170 mm on this rig) put the
-# floor 226 mm off (measured): the estimate is bounded by the model it runs, so this checks the
-# mechanism end to end at the accuracy the packaged model gives
-FLOOR_TOLERANCE = 300.0
+# Measured on this footage with the packaged model (up estimated; python benchmarks/floor_passes.py
+# --passes 1,2,3,5,8), the floor's error after:
+#   the provisional floor alone (1 m below the optical axes' meeting point)  328 mm
+#   one correction pass                                                      292 mm
+#   two passes (floor=auto)                                                  226 mm
+#   three passes                                                             192 mm
+# The issue's target is 30 mm; floor=auto's two passes do not reach it with the packaged model,
+# whose ankles move by only part of a change of the floor (each pass closes 10-25 % of the error:
+# 5 passes 104 mm, 8 passes 62 mm). The tolerance sits between the two passes and a broken
+# correction (none 328 mm, a single pass 292, ANKLE_HEIGHT not subtracted 411, the step's
+# sign flipped 395) with about 30 mm to either side.
+FLOOR_TOLERANCE = 260.0
 
 
 def test_floor_auto_recovers_the_floor_from_the_people(tmp_path):
@@ -52,14 +61,25 @@ def test_floor_auto_recovers_the_floor_from_the_people(tmp_path):
                 "floor=auto",
                 "ckpt=packaged",
                 f"input={tmp_path / 'footage' / 'mine' / 'hdImgs'}",
-                "frames=0:12:2",
-                "up=+z",  # only the origin moved: the floor is what is tested
+                "frames=0:12:2",  # no up=: estimated (and snapped to +z, the rig is z-up)
             ]
         )
-    assert "ankles" in message
+    assert "ankles" in message and "from the cameras" in message
     heights = np.array([c.position[2] for c in read_calibration(out)])
     expected = np.array([c.position[2] for c in cameras])
     offset = heights - expected
     assert np.ptp(offset) < 1.0  # one shift for every camera: only the floor moved
     assert np.abs(offset).max() < FLOOR_TOLERANCE, offset.round(1)
+    # the test's power: the provisional floor alone (numpy, from the optical axes) is further off
+    assert abs(provisional_floor(raised) + SHIFT) > FLOOR_TOLERANCE + 30.0
     assert np.abs(offset).max() < SHIFT / 2  # far closer than the 1.234 m the file was off
+
+
+def provisional_floor(cameras) -> float:
+    """1 m below the point closest (least squares) to every optical axis, z of the file's world."""
+    A, b = np.zeros((3, 3)), np.zeros(3)
+    for c in cameras:
+        axis = c.R[2]  # the optical axis in the world
+        P = np.eye(3) - np.outer(axis, axis)
+        A, b = A + P, b + P @ (-c.R.T @ c.t)
+    return float(np.linalg.solve(A, b)[2]) - 1000.0

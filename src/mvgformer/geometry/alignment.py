@@ -4,33 +4,33 @@ Calibration tools leave the world where calibration put it: aniposelib in camera
 EasyMocap on the board. The synthetic engine, the capture-space rules and the query grid assume
 z up with the floor at z = 0, so such a world is aligned first:
 
-- **up** is estimated from the cameras' orientations. Cameras are mounted upright with little
-  roll, so each camera's x axis (the first row of R, in world coordinates) is horizontal,
-  whatever its pitch: up is the direction most perpendicular to all x axes (the smallest right
-  singular vector of the stacked axes), signed to agree with the cameras' image-up directions
-  (minus the second rows of R). With fewer than two distinct x axes the mean image-up is used.
-  ``up=+y`` (or ``-x``, ...) names it instead. An estimate within 5 degrees of a world axis is
-  taken to be that axis: a calibration's world is usually axis-aligned (z up, or y down), and a
-  few degrees of camera roll would otherwise tilt an upright world (the example rig's cameras
-  give 2.7 degrees).
+- **up** is estimated from the cameras' orientations (:mod:`.up_direction`: every camera's x
+  axis, image-up and viewing direction, combined robustly, with an uncertainty in degrees). When
+  the cameras do not determine it (one camera, cameras of one orientation, cameras that
+  disagree) the estimate is *ambiguous*: aligning then refuses with :class:`AmbiguousUpError`,
+  naming the file and asking for ``up=`` rather than guessing. ``up=+y`` (or ``-x``, ...) names
+  it instead. An estimate within 5 degrees of a world axis is taken to be that axis: a
+  calibration's world is usually axis-aligned (z up, or y down), and a few degrees of camera roll
+  would otherwise tilt an upright world (the example rig's cameras give 2.7 degrees).
 - the world is turned by the smallest rotation taking up to +z (so the yaw about the vertical is
   kept), and shifted along z so that the floor is at z = 0: ``floor`` is a height along up in
   the original world (mm), or the median height of given 3D floor points (the origin is kept
   otherwise: x, y of the original origin stay at 0).
 
 :class:`WorldAlignment` maps points both ways, so predictions made in the aligned world go back
-to the user's frame.
+to the user's frame, and records itself (:meth:`WorldAlignment.record`) for the outputs.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Optional, Sequence, Union
+from typing import Any, Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from .camera import Camera
+from .up_direction import UpEstimate, up_estimate
 
 TILT_WARNING_DEG = 30.0  # a calibration whose estimated up is further from +z gets a warning
 SNAP_DEG = 5.0  # an estimated up this close to a world axis is taken to be that axis
@@ -50,35 +50,85 @@ def parse_up(text: str) -> np.ndarray:
 
 
 def estimate_up(cameras: Sequence[Camera]) -> np.ndarray:
-    """The world's up direction (3,) unit, from upright cameras (see the module docstring)."""
-    if not cameras:
-        raise ValueError("estimate_up: no cameras")
-    x_axes = np.stack([c.R[0] for c in cameras])  # (V, 3) camera x axes in the world
-    image_up = -np.stack([c.R[1] for c in cameras]).mean(0)  # cameras' y axes point down
-    _, sv, vt = np.linalg.svd(x_axes)
-    if len(cameras) >= 2 and sv[1] > 0.05:  # two or more distinct x axes
-        up = vt[-1]
-    else:
-        up = image_up
-    up = up / np.linalg.norm(up)
-    return up if float(up @ image_up) >= 0 else -up
+    """The world's up direction (3,) unit: the best guess of :func:`up_estimate`, also when it is
+    ambiguous (use :func:`resolve_up` to refuse then)."""
+    return up_estimate(cameras).up
+
+
+class AmbiguousUpError(ValueError):
+    """The cameras do not determine the world's up direction; the message asks for it."""
+
+    def __init__(self, message: str, estimate: UpEstimate):
+        super().__init__(message)
+        self.estimate = estimate
+
+
+def _undetermined(estimate: UpEstimate, where: str) -> str:
+    guess = np.round(estimate.up, 3).tolist()
+    return (
+        f"{where}: the cameras do not determine the world's up direction: {estimate.reason} "
+        f"(best guess {guess}, uncertain by {estimate.uncertainty_deg:.0f} deg)"
+    )
+
+
+def ambiguity_message(estimate: UpEstimate, where: str, option: str = "up") -> str:
+    """What to say when ``where``'s cameras leave up open: why, how uncertain, and ``option=``."""
+    return (
+        f"{_undetermined(estimate, where)}; rather than guess, give it with {option}=+z "
+        "(or -y, +x, ...: the axis of this file's world that points up)"
+    )
+
+
+def resolve_up(
+    cameras: Sequence[Camera], up: Optional[np.ndarray] = None, where: str = "the cameras", option: str = "up"
+) -> Tuple[np.ndarray, Optional[UpEstimate]]:
+    """(up (3,) unit, the estimate or None when given): ``up`` as given, else estimated and
+    snapped to a world axis within 5 degrees; :class:`AmbiguousUpError` when ambiguous."""
+    if up is not None:
+        return np.asarray(up, float) / np.linalg.norm(up), None
+    estimate = up_estimate(cameras)
+    if estimate.ambiguous:
+        raise AmbiguousUpError(ambiguity_message(estimate, where, option), estimate)
+    return snap_to_axis(estimate.up), estimate
+
+
+def angle_from_z(up: np.ndarray) -> float:
+    """Angle between ``up`` (3,) unit and +z, degrees."""
+    return math.degrees(math.acos(float(np.clip(up[2], -1.0, 1.0))))
 
 
 def tilt_degrees(cameras: Sequence[Camera]) -> float:
     """Angle between the estimated up direction and +z, degrees."""
-    return math.degrees(math.acos(float(np.clip(estimate_up(cameras)[2], -1.0, 1.0))))
+    return angle_from_z(estimate_up(cameras))
+
+
+def up_line(cameras: Sequence[Camera]) -> str:
+    """One line for ``calib show``: the estimated up, its uncertainty and angle from +z."""
+    estimate = up_estimate(cameras)
+    tilt = "" if estimate.ambiguous else f"; {angle_from_z(estimate.up):.1f} deg from +z"
+    return f"up from the cameras' orientations: {estimate.describe()}{tilt}"
 
 
 def tilt_warning(cameras: Sequence[Camera], where: str) -> Optional[str]:
-    """A warning naming ``where`` when the world looks tilted by more than 30 deg, else None."""
-    tilt = tilt_degrees(cameras)
+    """A warning naming ``where`` when the world looks tilted by more than 30 deg, or when the
+    cameras do not determine up (so that a tilted world cannot be seen); else None."""
+    estimate = up_estimate(cameras)
+    if estimate.ambiguous:
+        return (
+            f"{_undetermined(estimate, where)}, so whether the world is z-up with the floor at z = 0 (as the capture "
+            f"space and the synthetic engine assume) cannot be checked; if it is not, align it giving up: "
+            f"`mvgformer-calib align in={where} out=... up=+z` (or -y, +x, ...; align=true align_up=... in "
+            "mvgformer-predict)"
+        )
+    tilt = angle_from_z(estimate.up)
     if tilt <= TILT_WARNING_DEG:
         return None
-    up = np.round(estimate_up(cameras), 3).tolist()
+    up = np.round(estimate.up, 3).tolist()
     return (
-        f"{where}: the cameras' up direction is {tilt:.0f} deg from +z (estimated up {up}): the world is "
-        "not z-up with the floor at z = 0, which the capture space and the synthetic engine assume; "
-        f"align it with `mvgformer-calib align in={where} out=...` (or align=true in mvgformer-predict)"
+        f"{where}: the cameras' up direction is {tilt:.0f} deg from +z (estimated up {up} +- "
+        f"{estimate.uncertainty_deg:.1f} deg): the world is not z-up with the floor at z = 0, which the capture "
+        f"space and the synthetic engine assume; align it with `mvgformer-calib align in={where} out=...` (or "
+        "align=true in mvgformer-predict)"
     )
 
 
@@ -96,10 +146,13 @@ def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class WorldAlignment:
-    """``X_aligned = Q X + d``: rotation Q (3, 3), shift d (3,) mm."""
+    """``X_aligned = Q X + d``: rotation Q (3, 3), shift d (3,) mm; ``up`` (3,) the original
+    world's up that Q turns to +z, ``estimate`` the estimate it came from (None: given)."""
 
     Q: np.ndarray
     d: np.ndarray
+    up: Optional[np.ndarray] = None
+    estimate: Optional[UpEstimate] = None
 
     def to_aligned(self, points: np.ndarray) -> np.ndarray:
         """(..., 3) points of the original world in the aligned one."""
@@ -113,6 +166,26 @@ class WorldAlignment:
         """The camera in the aligned world (same image, same pixels for the same physical point)."""
         R = cam.R @ self.Q.T
         return replace(cam, R=R, t=cam.t - R @ self.d)
+
+    def turned_degrees(self) -> float:
+        """The angle of the rotation Q, degrees."""
+        return math.degrees(math.acos(float(np.clip((np.trace(self.Q) - 1) / 2, -1, 1))))
+
+    def record(self) -> Dict[str, Any]:
+        """The alignment as plain JSON values: ``rotation`` (3x3), ``offset`` (mm), ``up``,
+        ``up_from`` ("given" or "estimated") and the estimate's ``up_uncertainty_deg``."""
+        up = self.Q[2] if self.up is None else self.up  # Q takes up to +z: up is Q's last row
+        out: Dict[str, Any] = {
+            "transform": "X_aligned = rotation @ X + offset (X in the calibration's world, mm)",
+            "rotation": np.asarray(self.Q, float).round(9).tolist(),
+            "offset": np.asarray(self.d, float).round(6).tolist(),
+            "up": np.asarray(up, float).round(9).tolist(),
+            "up_from": "given" if self.estimate is None else "estimated",
+        }
+        if self.estimate is not None:
+            out["up_estimated"] = np.asarray(self.estimate.up, float).round(9).tolist()
+            out["up_uncertainty_deg"] = round(float(self.estimate.uncertainty_deg), 3)
+        return out
 
 
 def floor_height(up: np.ndarray, floor: Union[None, float, np.ndarray]) -> float:
@@ -138,18 +211,27 @@ def snap_to_axis(up: np.ndarray, degrees: float = SNAP_DEG) -> np.ndarray:
 
 
 def world_alignment(
-    cameras: Sequence[Camera], up: Optional[np.ndarray] = None, floor: Union[None, float, np.ndarray] = None
+    cameras: Sequence[Camera],
+    up: Optional[np.ndarray] = None,
+    floor: Union[None, float, np.ndarray] = None,
+    where: str = "the cameras",
+    option: str = "up",
 ) -> WorldAlignment:
     """The alignment of ``cameras``' world: ``up`` (estimated when None, snapped to a world axis
-    within 5 degrees) to +z, floor to z = 0."""
-    up = snap_to_axis(estimate_up(cameras)) if up is None else np.asarray(up, float) / np.linalg.norm(up)
+    within 5 degrees; :class:`AmbiguousUpError` naming ``where`` and ``option`` when the cameras
+    do not determine it) to +z, floor to z = 0."""
+    up, estimate = resolve_up(cameras, up, where, option)
     Q = rotation_between(up, np.array([0.0, 0.0, 1.0]))
-    return WorldAlignment(Q, np.array([0.0, 0.0, -floor_height(up, floor)]))
+    return WorldAlignment(Q, np.array([0.0, 0.0, -floor_height(up, floor)]), up, estimate)
 
 
 def align_cameras(
-    cameras: Sequence[Camera], up: Optional[np.ndarray] = None, floor: Union[None, float, np.ndarray] = None
+    cameras: Sequence[Camera],
+    up: Optional[np.ndarray] = None,
+    floor: Union[None, float, np.ndarray] = None,
+    where: str = "the cameras",
+    option: str = "up",
 ) -> tuple:
-    """(aligned cameras, :class:`WorldAlignment`)."""
-    alignment = world_alignment(cameras, up, floor)
+    """(aligned cameras, :class:`WorldAlignment`); see :func:`world_alignment`."""
+    alignment = world_alignment(cameras, up, floor, where, option)
     return [alignment.camera(c) for c in cameras], alignment

@@ -22,7 +22,8 @@ Arguments are ``key=value``:
 - ``cameras``: a comma-separated subset of camera names, in the order to keep;
 - ``rename``: new names for the kept cameras, comma-separated, same count;
 - ``up``: align: the world's up axis (``+x``, ``-y``, ...; default: estimated from the cameras,
-  which are taken to be mounted upright with little roll);
+  which are taken to be mounted upright with little roll, looking level or down; when they do
+  not determine it, ``align`` refuses and asks for ``up=``);
 - ``floor``: align: the floor's height along up in the input's world (mm), a text / ``.npy``
   file of 3D floor points (x y z per row, mm), or ``auto``: one ankle height below the ankles of
   the people a checkpoint (``ckpt=``, e.g. ``packaged``) finds in the footage ``input=`` (frames
@@ -31,7 +32,8 @@ Arguments are ``key=value``:
 
 ``align`` writes the calibration in a z-up world with the floor at z = 0, turning the world by
 the smallest rotation that takes up to +z (the yaw is kept) (:mod:`mvgformer.geometry.alignment`).
-``show`` warns when the cameras' up direction is more than 30 degrees from +z.
+``show`` prints the up direction estimated from the cameras with its uncertainty, and warns when it
+is more than 30 degrees from +z or when the cameras do not determine it.
 
 Formats: panoptic, shelf_campus, anipose, easymocap, xrprimer, opencv
 (:mod:`mvgformer.geometry.calibration`). Errors name the file and field and exit with status 2.
@@ -39,7 +41,6 @@ Formats: panoptic, shelf_campus, anipose, easymocap, xrprimer, opencv
 
 from __future__ import annotations
 
-import math
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -48,7 +49,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from ..geometry import CalibrationError, Camera, CameraError, select_cameras
-from ..geometry.alignment import align_cameras, parse_up, tilt_warning
+from ..geometry.alignment import align_cameras, parse_up, resolve_up, tilt_warning, up_line
 from ..geometry.calibration import FORMATS, calibration_summary, format_from_name, read_calibration, write_calibration
 
 KEYS = {
@@ -162,7 +163,7 @@ def run(argv: Sequence[str]) -> str:
     command, args = parse_args(argv)
     cameras = load(args)
     if command == "show":
-        summary = calibration_summary(cameras, f"{args['in']}")
+        summary = f"{calibration_summary(cameras, args['in'])}\n{up_line(cameras)}"
         warning = tilt_warning(cameras, args["in"])
         return summary if warning is None else f"{summary}\nWARNING: {warning}"
     fmt = args.get("format") or format_from_name(args["out"])
@@ -171,9 +172,10 @@ def run(argv: Sequence[str]) -> str:
     note = ""
     if command == "align":
         try:
-            up = parse_up(args["up"]) if "up" in args else None
+            given = parse_up(args["up"]) if "up" in args else None
         except ValueError as exc:
             raise UsageError(str(exc)) from None
+        up, estimate = resolve_up(cameras, given, args["in"], "up")  # ambiguous: an error asking for up=
         if args.get("floor") == "auto":
             from .floor import estimate_floor
 
@@ -184,8 +186,15 @@ def run(argv: Sequence[str]) -> str:
         else:
             floor, note_floor = floor_argument(args.get("floor")), ""
         cameras, alignment = align_cameras(cameras, up, floor)
-        turned = math.degrees(math.acos(float(np.clip((np.trace(alignment.Q) - 1) / 2, -1, 1))))
-        note = f" (world turned by {turned:.1f} deg, floor moved by {alignment.d[2]:+.1f} mm{note_floor})"
+        source = (
+            f"up={args['up']}"
+            if estimate is None
+            else f"up {np.round(up, 3).tolist()} from the cameras, uncertain by {estimate.uncertainty_deg:.1f} deg"
+        )
+        note = (
+            f" (world turned by {alignment.turned_degrees():.1f} deg, {source}; "
+            f"floor moved by {alignment.d[2]:+.1f} mm{note_floor})"
+        )
     written = write_calibration(cameras, args["out"], fmt, args.get("out_units"))
     return f"wrote {len(cameras)} cameras as {fmt} to {written}{note}"
 

@@ -22,7 +22,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from ..geometry import Camera, write_calibration
-from ..geometry.alignment import estimate_up, snap_to_axis, world_alignment
+from ..geometry.alignment import resolve_up, world_alignment
 from ..geometry.calibration import axes_meeting_point
 from ..geometry.joints import PANOPTIC15
 
@@ -68,9 +68,11 @@ def estimate_floor(
     up: Optional[np.ndarray] = None,
     frames: str = "0:40:4",
     passes: int = 2,
+    where: str = "the calibration",
 ) -> Tuple[float, int]:
-    """(floor height along up in the cameras' own world, mm; ankles it was measured from)."""
-    up = snap_to_axis(estimate_up(cameras)) if up is None else np.asarray(up, float) / np.linalg.norm(up)
+    """(floor height along up in the cameras' own world, mm; ankles it was measured from).
+    ``up`` None: estimated from the cameras (an error naming ``where`` when they do not determine it)."""
+    up, _ = resolve_up(cameras, up, where, "up")
     floor = float(axes_meeting_point(cameras) @ up) - 1000.0
     count = 0
     with tempfile.TemporaryDirectory() as tmp:

@@ -11,16 +11,23 @@ Outputs in the run directory:
 - ``poses.npz``: ``poses`` (F, P, J, 4) float32 (x, y, z in world mm of the calibration, and
   the detection's score, the same for every joint of a person), ``valid`` (F, P) bool,
   ``frame`` (F,) rig frame indices, ``frame_id`` (F,) the first camera's frame numbers,
-  ``joint_names``, ``convention``, ``cameras``, ``space_center`` / ``space_size``;
-- ``poses.json``: the same per frame, with the files each frame was read from;
+  ``joint_names``, ``convention``, ``cameras``, ``space_center`` / ``space_size`` /
+  ``space_axes`` (the capture space in the calibration's world), ``aligned``,
+  ``alignment_rotation`` / ``alignment_offset`` (with ``align=true``: ``X_aligned = R X +
+  offset``, the world the network ran in; identity and zero otherwise);
+- ``poses.json``: the same per frame, with the files each frame was read from, and the
+  ``space`` and ``alignment`` (:meth:`~mvgformer.geometry.alignment.WorldAlignment.record`);
 - in both, the frames that were skipped because a view could not be read (a corrupt or
   truncated image, a video frame that does not decode, an image of another size), each with the
   camera, file and reason (``on_bad_frame=error`` stops the run at such a frame instead);
-- ``summary.json``: frames, persons, the skipped frames, seconds;
+- ``summary.json``: frames, persons, the skipped frames, seconds, the space and the alignment;
 - ``frames.jsonl`` and ``predict_run.json`` (:mod:`.predict_resume`): the journal the poses are
   merged from, one line per frame appended (and fsynced) as the run goes, and what defines the run;
 - with ``viz=true``: ``viz/<frame>_views.jpg`` (every view with the reprojected skeletons) and
   ``viz/<frame>_3d.png``; with ``video=true``: ``video/<camera>.mp4``.
+
+Every output is in the calibration's own world, also with ``align=true`` (the network then runs
+in the aligned world and everything goes back through the alignment).
 
 The parts live where they belong: this module runs a prediction (inputs, world, capture space,
 samples, the loop); :mod:`.predict_outputs` writes the poses; :mod:`mvgformer.viz.overlays`
@@ -55,7 +62,7 @@ from ..data.images import normalize_images, warp_image
 from ..data.sample import assemble_sample
 from ..geometry import Camera, CameraError, get_convention, select_cameras, stack_cameras
 from ..geometry.affine import get_affine
-from ..geometry.alignment import WorldAlignment, align_cameras, parse_up, tilt_warning
+from ..geometry.alignment import AmbiguousUpError, WorldAlignment, align_cameras, parse_up, tilt_warning
 from ..geometry.calibration import CalibrationError, read_calibration
 from ..viz.overlays import draw_overlays, write_frame_viz
 from ..viz.video import Videos, VideoWriteError
@@ -64,7 +71,7 @@ from .config_tools import plain
 from .eval import postprocess_overrides, rig_centre, training_input_size, training_space
 from .hydra_app import hydra_app, quiet_known_warnings
 from .locations import output_dir
-from .predict_outputs import skipped_views, write_poses
+from .predict_outputs import output_world, skipped_views, write_poses
 from .predict_resume import (
     MARKER,
     RUN_FILE,
@@ -203,7 +210,8 @@ def load_inputs(cfg: DictConfig) -> Tuple[List[Camera], Footage]:
 def world_of(cameras: List[Camera], cfg: DictConfig) -> Tuple[List[Camera], Optional[WorldAlignment]]:
     """The cameras the network sees: with ``align=true`` in a z-up world with the floor at z = 0
     (poses go back to the calibration's frame through the returned alignment); otherwise as
-    given, with a warning naming the file when the world looks tilted by more than 30 deg."""
+    given, with a warning naming the file when the world looks tilted by more than 30 deg.
+    Cameras that do not determine up (one camera, parallel cameras, ...) need ``align_up``."""
     if not cfg.get("align", False):
         warning = tilt_warning(cameras, str(cfg.calibration))
         if warning:
@@ -215,8 +223,13 @@ def world_of(cameras: List[Camera], cfg: DictConfig) -> Tuple[List[Camera], Opti
     except ValueError as exc:
         raise PredictError(f"align_up: {exc}") from None
     floor = cfg.get("align_floor")
-    aligned, alignment = align_cameras(cameras, up, None if floor is None else float(floor))
-    log.info("align=true: the world turned by %s, shifted by %s mm", np.round(alignment.Q, 3).tolist(), alignment.d)
+    try:
+        aligned, alignment = align_cameras(
+            cameras, up, None if floor is None else float(floor), str(cfg.calibration), "align_up"
+        )
+    except AmbiguousUpError as exc:
+        raise PredictError(f"align=true: {exc}") from None
+    log.info("align=true: %s", alignment.record())
     return aligned, alignment
 
 
@@ -278,8 +291,8 @@ def predict(cfg: DictConfig, out: Path) -> Dict[str, Any]:
     try:
         policy = bad_frame_policy(cfg)
         ckpt = load_checkpoint(str(cfg.ckpt))
-        cameras, footage = load_inputs(cfg)
-        cameras, alignment = world_of(cameras, cfg)
+        user_cameras, footage = load_inputs(cfg)
+        cameras, alignment = world_of(user_cameras, cfg)  # every output goes back to user_cameras' frame
         frames = parse_frames(plain(cfg.get("frames")), footage.num_frames)
         space = resolve_space(plain(cfg.get("space")), cameras, ckpt)
         input_size = tuple(plain(cfg.get("input_size")) or training_input_size(ckpt) or ())
@@ -371,7 +384,8 @@ def predict(cfg: DictConfig, out: Path) -> Dict[str, Any]:
                         drawn = draw_overlays(views, poses, cams, convention.limbs)
                         drawn_views[i] = drawn
                         if cfg.get("viz"):
-                            write_frame_viz(out / "viz", f, drawn, cameras, poses, bool(cfg.get("viz_3d", True)))
+                            user = poses if alignment is None else alignment.to_original(poses)
+                            write_frame_viz(out / "viz", f, drawn, user_cameras, user, bool(cfg.get("viz_3d", True)))
             for i, (images, bad) in enumerate(read):
                 if bad:
                     f = chunk[i]
@@ -394,7 +408,8 @@ def predict(cfg: DictConfig, out: Path) -> Dict[str, Any]:
         skipped: List[Dict[str, Any]] = []
         for line in journal.lines():
             (skipped if "skipped" in line else records).append(as_record(line, num_joints))
-        npz, js = write_poses(out, records, convention, cameras, space, str(cfg.ckpt), skipped=skipped)
+        world = output_world(alignment, space)  # the capture space and the alignment, in the calibration's frame
+        npz, js = write_poses(out, records, convention, cameras, space, str(cfg.ckpt), skipped=skipped, world=world)
         files = [str(npz), str(js)] + ([str(p) for p in videos.finish()] if videos is not None else [])
         videos = None
         persons = sum(len(r["scores"]) for r in records)
@@ -407,6 +422,8 @@ def predict(cfg: DictConfig, out: Path) -> Dict[str, Any]:
             "seconds": round(seconds, 2),
             "fps": round(predicted / seconds, 2) if seconds > 0 else None,
             "files": files + [str(journal.path)],
+            "space": world["space"],
+            "alignment": world["alignment"],
         }
         tmp = out / ".summary.json.partial"
         tmp.write_text(json.dumps(summary, indent=1))

@@ -1,24 +1,51 @@
 """What ``mvgformer-predict`` writes: ``poses.npz`` and ``poses.json`` (see :mod:`.predict`),
 each written under a temporary name and renamed when complete, from the run's journal
 (:mod:`.predict_resume`): the frames it predicted, and those it skipped with the camera, file
-and reason of each view that could not be read."""
+and reason of each view that could not be read.
+
+Every output is in the calibration's own world: with ``align=true`` the network ran in the
+aligned world (z up, floor at z = 0), and the poses, the capture space and the 3D pictures go
+back through the alignment, which the outputs record (:func:`output_world`)."""
 
 from __future__ import annotations
 
 import json
 import os
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
 from ..geometry import Camera
+from ..geometry.alignment import WorldAlignment
 
 
 def _atomic_write(path: Path, write) -> None:
     tmp = path.with_name(f".{path.name}.partial{path.suffix}")
     write(tmp)
     os.replace(tmp, path)
+
+
+def output_world(alignment: Optional[WorldAlignment], space) -> Dict[str, Any]:
+    """The capture space and the alignment as the outputs record them, in the calibration's world.
+
+    ``space``: (centre (3,), size (3,)) mm in the world the network ran in (the aligned one with
+    an alignment). Returns ``space``: ``center`` (in the calibration's world), ``size`` and
+    ``axes`` (3x3, rows: the directions of the box's x, y, z edges in the calibration's world;
+    the identity without alignment), and ``alignment``: :meth:`WorldAlignment.record` or None."""
+    center = np.asarray(space[0], float)
+    axes = np.eye(3)
+    if alignment is not None:
+        center = alignment.to_original(center)
+        axes = np.asarray(alignment.Q, float)  # aligned axis k is row k of Q in the original world
+    return {
+        "space": {
+            "center": center.round(6).tolist(),
+            "size": [float(v) for v in space[1]],
+            "axes": axes.round(9).tolist(),
+        },
+        "alignment": None if alignment is None else alignment.record(),
+    }
 
 
 def skipped_views(skipped: Sequence[Mapping[str, Any]]) -> List[Dict[str, Any]]:
@@ -42,6 +69,7 @@ def write_poses(
     space,
     ckpt_path: str,
     skipped: Sequence[Mapping[str, Any]] = (),
+    world: Optional[Mapping[str, Any]] = None,
 ) -> Tuple[Path, Path]:
     """``poses.npz`` and ``poses.json`` from per-frame records (``frame``, ``frame_id``,
     ``files``, ``poses`` (P, J, 3), ``scores`` (P,)) and the records of skipped frames
@@ -49,7 +77,14 @@ def write_poses(
 
     ``poses.npz`` holds the skipped views as ``skipped_frame`` (K,) int64 (rig frames),
     ``skipped_camera``, ``skipped_file``, ``skipped_reason`` (K,) str; ``poses.json`` as
-    ``skipped``, one entry per frame with its ``views``."""
+    ``skipped``, one entry per frame with its ``views``.
+
+    ``world`` (:func:`output_world`) gives the capture space in the calibration's world
+    (``space_center``, ``space_size``, ``space_axes`` (3, 3)) and the alignment (``aligned``,
+    ``alignment_rotation`` (3, 3), ``alignment_offset`` (3,): ``X_aligned = R X + offset``, the
+    identity and zero without one; in ``poses.json``, ``alignment``)."""
+    world = dict(world) if world is not None else output_world(None, space)
+    aligned = world["alignment"] is not None
     bad = skipped_views(skipped)
     F, J = len(records), len(convention.joints)
     P = max([1] + [len(r["scores"]) for r in records])
@@ -69,8 +104,12 @@ def write_poses(
         "convention": np.array(convention.name),
         "cameras": np.array([c.name for c in cameras]),
         "units": np.array("mm"),
-        "space_center": np.array(space[0]),
-        "space_size": np.array(space[1]),
+        "space_center": np.array(world["space"]["center"]),
+        "space_size": np.array(world["space"]["size"]),
+        "space_axes": np.array(world["space"]["axes"]),
+        "aligned": np.array(aligned),
+        "alignment_rotation": np.array(world["alignment"]["rotation"] if aligned else np.eye(3)),
+        "alignment_offset": np.array(world["alignment"]["offset"] if aligned else np.zeros(3)),
         "skipped_frame": np.array([b["frame"] for b in bad], np.int64),
         "skipped_camera": np.array([b["camera"] for b in bad], dtype=str),
         "skipped_file": np.array([b["file"] for b in bad], dtype=str),
@@ -85,7 +124,8 @@ def write_poses(
         "layout": "per person: joints x [x, y, z, score]; score = the detection's score, the same for every joint",
         "checkpoint": str(ckpt_path),
         "cameras": [c.name for c in cameras],
-        "space": {"center": list(space[0]), "size": list(space[1])},
+        "space": world["space"],
+        "alignment": world["alignment"],
         "frames": [
             {
                 "frame": r["frame"],
