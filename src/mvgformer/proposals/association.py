@@ -68,15 +68,12 @@ def associate(
     N = hyp_h.numel()
     nid = torch.arange(N)
     av, bv, am, bm = ha_v[hyp_h], hb_v[hyp_h], ha_m[hyp_h], hb_m[hyp_h]  # (N,) each
-    # two-view triangulation of every hypothesis: weights one-hot on its two views
-    pts = torch.zeros(V, N, 2, dtype=uv.dtype)
-    w = torch.zeros(V, N, dtype=uv.dtype)
-    pts[av, nid] = uv[av, hyp_j, am]
-    pts[bv, nid] = uv[bv, hyp_j, bm]
-    w[av, nid] = 1.0
-    w[bv, nid] = 1.0
-    X, tri_ok = triangulate_from_views(pts[None], w[None], cams, undistort_iterations)
-    X, tri_ok = X[0], tri_ok[0]  # (N, 3), (N,)
+    # two-view triangulation of every hypothesis: its two cameras as a batch of N pairs
+    pair = torch.stack([av, bv], 1)  # (N, 2) views
+    pair_cams = {k: cams[k][0][pair] for k in cams}  # (N, 2, ...)
+    pts = torch.stack([uv[av, hyp_j, am], uv[bv, hyp_j, bm]], 1)[:, :, None]  # (N, 2, 1, 2)
+    X, tri_ok = triangulate_from_views(pts, torch.ones(N, 2, 1, dtype=uv.dtype), pair_cams, undistort_iterations)
+    X, tri_ok = X[:, 0], tri_ok[:, 0]  # (N, 3), (N,)
     r, inside = project_to_views(X[None], cams, net_size)  # (1, V, N, 2), (1, V, N)
     proj = r[0] * torch.tensor(net_size, dtype=r.dtype)  # (V, N, 2)
     cand = uv[:, hyp_j]  # (V, N, M, 2) the candidates of each hypothesis' joint
