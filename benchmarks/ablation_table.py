@@ -23,6 +23,8 @@ from typing import Dict, List, Sequence, Tuple
 
 import yaml
 
+from mvgformer.tasks.sweep_jobs import recorded_overrides
+
 IGNORED = ("seed=", "experiment=", "sweep=", "hydra.", "resume=", "+callbacks", "callbacks.")
 LEVERS = Path(__file__).resolve().parents[1] / "conf" / "lever"
 
@@ -58,8 +60,8 @@ def runs(roots: Sequence[str]) -> List[Path]:
 
 
 def label_and_seed(run: Path) -> Tuple[str, str]:
-    overrides = yaml.safe_load((run / ".hydra" / "overrides.yaml").read_text()) or []
-    kept = [o.replace(" ", "") for o in overrides if not o.startswith(IGNORED)]
+    overrides = recorded_overrides(run) or []  # job.json of a sweep job, else .hydra/overrides.yaml
+    kept = [o.replace(" ", "") for o in overrides if not o.startswith(IGNORED) and not o.startswith("resume=")]
     seed = next((o.split("=", 1)[1] for o in overrides if o.startswith("seed=")), "42")
     label = " ".join(sorted(kept))
     return lever_overrides().get(label, label) or "lever=ref", seed

@@ -241,3 +241,19 @@ def test_the_callback_writes_nothing_into_another_jobs_directory(tmp_path):
         ("0", "ok", "2.0"),
         ("1", "ok", "0.5"),
     ]
+
+
+def test_compare_labels_come_from_what_defines_each_job_not_from_resume(tmp_path):
+    import json
+
+    from mvgformer.tasks.compare import make_labels
+
+    runs = []
+    for job, overrides in enumerate((["seed=0", "resume=true"], ["seed=1"])):
+        run = tmp_path / str(job)
+        (run / ".hydra").mkdir(parents=True)
+        (run / ".hydra" / "overrides.yaml").write_text("".join(f"- {o}\n" for o in overrides))
+        runs.append(run / "checkpoints" / "best.ckpt")
+    # a sweep job's start record defines it, whatever Hydra wrote into .hydra afterwards
+    (tmp_path / "1" / "job.json").write_text(json.dumps({"overrides": ["seed=2"]}))
+    assert make_labels(runs) == ["0: seed=0", "1: seed=2"]  # not "resume=true seed=0", nor seed=1

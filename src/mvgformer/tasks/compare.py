@@ -20,7 +20,7 @@ import re
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from .config_tools import plain
 from .ddp import is_global_zero
@@ -29,17 +29,16 @@ from .hydra_app import hydra_app
 from .locations import output_dir
 from .packaged import PACKAGED_NAME, packaged_model_path, resolve_checkpoint_path
 from .reporting import echo, markdown_table, write_csv, write_json
+from .sweep_jobs import recorded_overrides
 
 log = logging.getLogger(__name__)
 
 
 def _overrides(run_dir: Path) -> Dict[str, str]:
-    """A run's command-line overrides (``.hydra/overrides.yaml``), key -> value."""
-    path = run_dir / ".hydra" / "overrides.yaml"
-    if not path.is_file():
-        return {}
-    items = [str(o) for o in (OmegaConf.to_container(OmegaConf.load(path)) or [])]
-    pairs = [o.partition("=") for o in items if not o.startswith(("hydra.", "paths."))]
+    """A run's command-line overrides, key -> value: a sweep job's start record (``job.json``,
+    what defines the job), else ``.hydra/overrides.yaml``; ``resume=`` is not one."""
+    items = recorded_overrides(run_dir) or []
+    pairs = [o.partition("=") for o in items if not o.startswith(("hydra.", "paths.", "resume="))]
     return {k.lstrip("+~"): v for k, _, v in pairs}
 
 
