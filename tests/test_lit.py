@@ -228,12 +228,12 @@ def test_gt_noise_anchors_are_drawn_once_for_the_assignment_and_the_network():
     draws, seen = [], []
     original_init, original_forward = m.net.initial_anchors, m.net.forward
 
-    def counted(b):
-        draws.append(original_init(b))
+    def counted(b, encoded=None):
+        draws.append(original_init(b, encoded))
         return draws[-1]
 
-    def recorded(b, pairs=None, anchors=None):
-        out = original_forward(b, pairs, anchors=anchors)
+    def recorded(b, pairs=None, anchors=None, encoded=None):
+        out = original_forward(b, pairs, anchors=anchors, encoded=encoded)
         seen.append(out.anchors)
         return out
 
