@@ -6,6 +6,7 @@ import json
 import math
 
 import numpy as np
+import pytest
 import torch
 
 from mvgformer.tasks.checkpoint import load_checkpoint, run_config
@@ -212,3 +213,18 @@ def test_a_rig_randomized_run_trains_and_validates_with_varying_views(tmp_path):
     assert run_config(load_checkpoint(tmp_path / "run" / "checkpoints" / "best.ckpt"))["data"]["train"][
         "_target_"
     ].endswith("AnyRigDataset")
+
+
+@pytest.mark.parametrize("lever", ["proposals_product", "heat_gated"])
+def test_a_rig_randomized_run_trains_and_validates_with_each_decoder_lever(tmp_path, lever):
+    """The decoder ablation's levers (conf/lever/) through real training on random rigs of 2-4 views."""
+    from mvgformer.tasks.train import train
+
+    cfg = compose_cfg("train", ANYRIG + [f"lever={lever}", "model.net.num_proposals=4"], tmp_path / "run")
+    train(cfg)
+    metrics = read_metrics(tmp_path / "run")
+    assert np.isfinite(metrics["train/loss"])
+    assert "best/val/anyrig/mpjpe" in metrics and 0.0 <= metrics["test/anyrig/recall500"] <= 1.0
+    net = run_config(load_checkpoint(tmp_path / "run" / "checkpoints" / "best.ckpt"))["model"]["net"]
+    assert net["view_weights"] == ("product" if lever == "proposals_product" else "gated")
+    assert net["query_init"] == ("proposals" if lever == "proposals_product" else "grid")
