@@ -64,14 +64,14 @@ class GeometricBaseline(nn.Module):
         self,
         backbone: Union[nn.Module, Mapping[str, Any]],
         num_joints: int = 15,
-        peak_threshold: float = 0.3,
-        max_peaks: int = 8,
-        peak_window: int = 3,
-        max_reprojection_px: float = 8.0,
-        min_views: int = 2,
-        bone_slack: float = 1.6,
-        min_joints: int = 5,
-        undistort_iterations: int = 5,
+        peak_threshold: float = ProposalSettings.peak_threshold,  # the pipeline's defaults, one place
+        max_peaks: int = ProposalSettings.max_peaks,
+        peak_window: int = ProposalSettings.peak_window,
+        max_reprojection_px: float = ProposalSettings.max_reprojection_px,
+        min_views: int = ProposalSettings.min_views,
+        bone_slack: float = ProposalSettings.bone_slack,
+        min_joints: int = ProposalSettings.min_joints,
+        undistort_iterations: int = ProposalSettings.undistort_iterations,
         **decoder: Any,  # decoder settings a shared config adds (debug=tiny sets model.net.num_queries, ...)
     ):
         super().__init__()
