@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping, Optional
 
-from mvgformer.data import SyntheticMultiViewDataset
+from mvgformer.data import AnyRigDataset, SyntheticMultiViewDataset
 from mvgformer.tasks.eval import training_input_size, training_space
 
 
@@ -16,6 +16,8 @@ def in_domain_frames(
     space for its training rig, else in the rig's own (the suite's rule)."""
     train_rig, space = training_space(ckpt)
     W, H = training_input_size(ckpt) or (320, 192)
+    if rig == "anyrig":  # random rigs of the rig-randomized data (seed 2: its validation seed)
+        return AnyRigFrames(AnyRigDataset(num_frames=frames, seed=seed, input_size=[W, H], scene={"max_people": 5}))
     return SyntheticMultiViewDataset(
         rig=rig,
         cameras=cameras,
@@ -25,3 +27,20 @@ def in_domain_frames(
         scene={"max_people": 5},
         space=space if train_rig == rig else None,
     )
+
+
+class AnyRigFrames:
+    """Random-rig frames with the one-rig dataset's ``render(i, labels=True)`` and ``input_size``
+    (each frame its own rig, ``AnyRigDataset.frame``)."""
+
+    def __init__(self, data: AnyRigDataset):
+        self.data, self.input_size = data, data.input_size
+
+    def __len__(self) -> int:
+        return len(self.data)
+
+    def __getitem__(self, index: int) -> dict:
+        return self.data[index]
+
+    def render(self, index: int, labels: bool = False):
+        return self.data.frame(index).render(index, labels=labels)

@@ -2,7 +2,7 @@
 them, and the decoder layer by layer, on unseen synthetic frames (the test set's seed 1000).
 
     python benchmarks/diagnose_main_job.py outputs/study/mvgformer/checkpoints/best.ckpt [--frames 20]
-        [--rig shelf | campus | a calibration file] [--cameras CMU1]
+        [--rig shelf | campus | anyrig | a calibration file] [--cameras CMU1] [--final-step peaks]
 
 Prints (1) the 2D error of the heatmap maximum within 3 heatmap pixels of each true joint,
 for joints visible in the view (on their person's pixels) and occluded ones; (2) the MPJPE per
@@ -45,12 +45,15 @@ def main() -> None:
     ap.add_argument("--gt-noise", type=float, default=0.0, help="start from GT + N(0, sigma) mm (0: the query grid)")
     ap.add_argument("--rig", default="panoptic", help="panoptic | shelf | campus | a calibration file")
     ap.add_argument("--cameras", default=None, help="an arrangement (default CMU0 on panoptic, else all cameras)")
+    ap.add_argument("--final-step", default=None, help="none | peaks (model.net.final_step)")
     a = ap.parse_args()
     torch.set_num_threads(1)
     ckpt = load_checkpoint(a.ckpt)
     module = MVGFormerModule(**ckpt["hyper_parameters"])
     module.load_state_dict(ckpt["state_dict"])
     module.eval()
+    if a.final_step is not None:
+        module.net.final_step = a.final_step
     ds = in_domain_frames(ckpt, a.frames, a.seed, a.rig, a.cameras or ("CMU0" if a.rig == "panoptic" else None))
     W, H = ds.input_size
     bb = module.net.backbone
@@ -58,6 +61,7 @@ def main() -> None:
     layers = module.net.N
     pair_err = [[] for _ in range(layers)]
     best_err = [[] for _ in range(layers)]
+    final_err = []  # the final step's best active query per person (with --final-step peaks)
     ref_2d, uv_2d, conf_vis, conf_hid = ([[] for _ in range(layers)] for _ in range(4))
     captured = []
     proposal_err = []  # per person, the nearest proposal's MPJPE (mm)
@@ -120,9 +124,10 @@ def main() -> None:
                 conf_vis[l] += conf[vis2].tolist()
                 conf_hid[l] += conf[~vis2].tolist()
                 prev = lo.pair_poses_3d[0]
-            for l, lo in enumerate(module.net(b).layers[:layers]):
+            for l, lo in enumerate(module.net(b).layers):
                 poses = lo.poses_3d[0][lo.active[0]]
-                best_err[l] += (poses[:, None] - gt[None, :P]).norm(dim=-1).mean(-1).min(0).values.tolist()
+                err = (poses[:, None] - gt[None, :P]).norm(dim=-1).mean(-1).min(0).values.tolist()
+                (best_err[l] if l < layers else final_err).extend(err)
     ev, eo, orc = map(np.array, (e_vis, e_occ, oracle))
     print(
         f"2D, visible joints: median {np.median(ev):.2f} px (n={ev.size}, < 4 px {np.mean(ev < 4):.2f}); "
@@ -130,7 +135,7 @@ def main() -> None:
     )
     print(
         f"oracle triangulation of the heatmap maxima: MPJPE per person median {np.median(orc):.1f} mm, "
-        f"< 100 mm {np.mean(orc < 100):.2f}"
+        f"mean {np.mean(orc):.1f} mm, < 100 mm {np.mean(orc < 100):.2f}"
     )
     pe = np.array(proposal_err)
     print(
@@ -143,6 +148,12 @@ def main() -> None:
             f"best active query per person median {np.median(best_err[l]):.1f} mm; visible joints in 2D: "
             f"reference {np.median(ref_2d[l]):.1f} px -> refined {np.median(uv_2d[l]):.1f} px (median); "
             f"view confidence visible {np.mean(conf_vis[l]):.3f}, not visible {np.mean(conf_hid[l]):.3f}"
+        )
+    if final_err:
+        fe = np.array(final_err)
+        print(
+            f"final step ({module.net.final_step}): best active query per person median {np.median(fe):.1f} mm, "
+            f"mean {np.mean(fe):.1f} mm, < 100 mm {np.mean(fe < 100):.2f}"
         )
 
 

@@ -30,6 +30,10 @@ postprocess:                # overrides of the checkpoint's post-processing; nul
   nms_keep: null            # top | medoid | mean: what a group of duplicates reports (model.nms)
 eval_layers: null           # decoder layer applications (null: the checkpoint's); more than it was
                             # trained with apply its last (or shared) layer again (model.net.eval_layers)
+final_step: null            # none | peaks: after the last layer, snap each joint to its heatmap peak and
+                            # triangulate again (model.net.final_step; null: the checkpoint's)
+net_overrides: {}           # other evaluation-time entries of the checkpoint's model.net, e.g.
+                            # +net_overrides.final_step_radius=6 (an unknown name is refused by the model)
 table_metrics: [ap25, ap50, ap100, ap150, map, mpjpe, recall500]
 viz: false                  # write pictures for a few frames of every set
 viz_frames: 2               # how many frames per set (the first ones)

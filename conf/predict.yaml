@@ -57,6 +57,10 @@ postprocess:                # overrides of the checkpoint's post-processing; nul
   num_nearby_joints: null
   max_detections: null
   nms_keep: null            # top | medoid | mean: what a group of duplicates reports (model.nms)
+final_step: null            # none | peaks: re-triangulate the last layer's joints from their own heatmap
+                            # peaks (model.net.final_step; null: the checkpoint's)
+eval_layers: null           # decoder layer applications (null: the checkpoint's)
+net_overrides: {}           # other evaluation-time model.net entries (+net_overrides.final_step_radius=6)
 viz: false                  # per-frame pictures: every view with the reprojected poses, and a 3D view
 viz_3d: true                # with viz: also the 3D view (matplotlib, ~0.3 s a frame)
 video: false                # one MP4 per camera with the reprojected poses (video/<camera>.mp4)

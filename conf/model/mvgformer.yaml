@@ -31,6 +31,12 @@ net:
   share_layers: false          # one set of decoder weights for all layers
   eval_layers: null            # layer applications at evaluation (null: num_layers); the extra ones
                                # apply the last (or the shared) layer again
+  final_step: none             # none | peaks: at evaluation, re-triangulate the last layer's joints
+                               # from their own heatmap peaks nearby (an extra output layer)
+  final_step_weights: product  # heatmap | product (peak height x the last layer's view confidence)
+  final_step_radius: 4         # heatmap pixels searched around each projected joint
+  final_step_sigma: 2.0        # heatmap pixels, the distance prior on the peaks
+  final_step_iterations: 2     # project-snap-triangulate rounds
   embedding: person            # person | joint | human (appearance embedding of the queries)
   query_init: grid             # grid | refine | gt_noise | proposals (the learning-free pipeline's
                                # poses in the first num_proposals slots, the grid in the rest)

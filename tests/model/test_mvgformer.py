@@ -213,3 +213,28 @@ def test_eval_layers_run_the_refinement_longer_at_evaluation_only(batch):
     assert len(model(batch, pairs).layers) == 2  # training: the layers it has
     with pytest.raises(ValueError, match="eval_layers must be >= num_layers"):
         tiny_model(num_layers=2, eval_layers=1)
+
+
+def test_the_peak_step_is_one_more_output_at_evaluation_only(batch):
+    model = tiny_model(num_layers=2, final_step="peaks").eval()
+    with torch.no_grad():
+        out = model(batch)
+        heatmaps = model.encode(batch["images"]).heatmaps
+    assert heatmaps is not None  # the step reads the backbone's heatmaps
+    assert len(out.layers) == 3  # two layers and the step
+    last, step = out.layers[1], out.layers[2]
+    assert torch.equal(step.scores, last.scores) and torch.equal(step.active, last.active)
+    assert step.poses_3d.shape == last.poses_3d.shape and torch.isfinite(step.poses_3d).all()
+    # the step's weights are a distribution over the views wherever a joint has evidence
+    sums = step.view_conf.sum(1)
+    assert torch.all(((sums - 1).abs() < 1e-4) | (sums == 0))
+    model.train()
+    pairs = assign(model.initial_anchors(batch), batch["poses_3d"], batch["person_valid"], "knn", 2)
+    assert len(model(batch, pairs).layers) == 2  # training: the layers alone
+    for bad, match in (
+        (dict(final_step="snap"), "final_step must be one of"),
+        (dict(final_step_weights="mean"), "final_step_weights must be one of"),
+        (dict(final_step_iterations=0), "final_step_iterations"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            tiny_model(**bad)

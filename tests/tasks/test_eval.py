@@ -215,3 +215,13 @@ def test_a_user_rig_suite_set_runs_from_a_calibration_file_alone(trained_run, tm
     )
     spec = build_suite_sets(cfg.suite, cfg.sources, training_space(load_checkpoint(ckpt)))["user_rig"]
     assert spec["space"]["center"][:2] == pytest.approx(point[:2].tolist())
+
+
+def test_eval_time_network_settings_change_the_results_and_bad_ones_are_named(trained_run, tmp_path):
+    ckpt = trained_run / "checkpoints" / "best.ckpt"
+    _, plain_metrics = _eval(tmp_path / "a", ckpt)
+    _, stepped = _eval(tmp_path / "b", ckpt, "final_step=peaks", "+net_overrides.final_step_iterations=3")
+    assert stepped["test/CMU0/mpjpe"] != plain_metrics["test/CMU0/mpjpe"]  # the step moved the joints
+    assert stepped["test/CMU0/recall500"] > 0
+    with pytest.raises(Exception, match="final_step_weights must be one of"):
+        _eval(tmp_path / "c", ckpt, "final_step=peaks", "+net_overrides.final_step_weights=mean")

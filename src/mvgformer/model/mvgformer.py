@@ -26,6 +26,7 @@ from .decoder import DecoderLayer, real_entries
 from .heatmaps import heatmap_evidence
 from .losses import inverse_sigmoid
 from .outputs import LayerOutput, NetworkOutput
+from .peak_snap import STEP_WEIGHTS, peak_step
 from .queries import QueryEmbedding, grid_anchors, mean_pose, noisy_gt_anchors, proposal_anchors
 from .sampling import as_rows
 
@@ -34,6 +35,7 @@ QUERY_FLOWS = ("drop", "official")
 QUERY_INITS = ("grid", "refine", "gt_noise", "proposals")
 HEATMAPS = "heatmaps"  # the name of the heatmap feature level
 BACKBONE_PRECISIONS = ("32", "bf16", "auto")
+FINAL_STEPS = ("none", "peaks")  # the learning-free last step at evaluation (MVGFormer.peak_step)
 
 
 def native_bf16(device: torch.device) -> bool:
@@ -91,6 +93,14 @@ class MVGFormer(nn.Module):
         eval_layers: layer applications at evaluation (None: ``num_layers``); those past the
             last layer apply its weights again (with ``share_layers``: the one shared layer), so
             the refinement can run longer than it was trained.
+        final_step: ``none`` or ``peaks``: at evaluation, after the last layer, every joint is
+            snapped to its own heatmap's peak near its projection in each view (within
+            ``final_step_radius`` heatmap pixels, a Gaussian distance prior of
+            ``final_step_sigma``) and triangulated again, weighted by the peak's height
+            (``final_step_weights="heatmap"``) or its product with the layer's view confidence
+            (``"product"``), ``final_step_iterations`` times
+            (:func:`~mvgformer.model.peak_snap.peak_step`); its output is an extra layer.
+            Learning-free: it changes no weight and no training step.
         space_center, space_size: default capture space (mm) when a batch has none.
         filter_threshold: between-layer filtering threshold at evaluation (the detections' own
             threshold is ``postprocess.score_threshold``).
@@ -142,8 +152,25 @@ class MVGFormer(nn.Module):
         proposal_jitter: float = 0.0,
         proposal_settings: Optional[Dict[str, Union[int, float]]] = None,
         eval_layers: Optional[int] = None,
+        final_step: str = "none",
+        final_step_weights: str = "product",
+        final_step_radius: int = 4,
+        final_step_sigma: float = 2.0,
+        final_step_iterations: int = 2,
     ):
         super().__init__()
+        if final_step not in FINAL_STEPS:
+            raise ValueError(f"final_step must be one of {FINAL_STEPS}, got '{final_step}'")
+        if final_step_weights not in STEP_WEIGHTS:
+            raise ValueError(f"final_step_weights must be one of {STEP_WEIGHTS}, got '{final_step_weights}'")
+        if int(final_step_radius) < 0 or float(final_step_sigma) <= 0 or int(final_step_iterations) < 1:
+            raise ValueError(
+                "final_step_radius must be >= 0, final_step_sigma > 0 and final_step_iterations >= 1, got "
+                f"{final_step_radius}, {final_step_sigma}, {final_step_iterations}"
+            )
+        self.final_step, self.final_step_weights = final_step, final_step_weights
+        self.final_step_radius, self.final_step_sigma = int(final_step_radius), float(final_step_sigma)
+        self.final_step_iterations = int(final_step_iterations)
         if eval_layers is not None and int(eval_layers) < num_layers:
             raise ValueError(f"eval_layers must be >= num_layers ({num_layers}) or null, got {eval_layers}")
         self.eval_layers = num_layers if eval_layers is None else int(eval_layers)
@@ -229,7 +256,11 @@ class MVGFormer(nn.Module):
     @property
     def needs_heatmaps(self) -> bool:
         """Whether a forward reads the backbone's joint heatmaps (a proposal or heatmap lever)."""
-        return self.query_init == "proposals" or (self.view_weights != "learned" and self.view_weights_from < self.N)
+        return (
+            self.query_init == "proposals"
+            or self.final_step != "none"
+            or (self.view_weights != "learned" and self.view_weights_from < self.N)
+        )
 
     # ------------------------------------------------------------------ inputs
     def encode(self, images: Tensor) -> Encoded:
@@ -421,4 +452,40 @@ class MVGFormer(nn.Module):
                     pair_poses_2d=pair_2d,
                 )
             )
+        if self.final_step != "none" and pairs is None and not self.training:
+            out.layers.append(self.peak_step(out.layers[-1], encoded.heatmaps, cams, (W, H)))
         return out
+
+    def peak_step(
+        self, last: LayerOutput, heatmaps: Tensor, cams: Dict[str, Tensor], net_size: Tuple[int, int]
+    ) -> LayerOutput:
+        """The learning-free last step (``final_step="peaks"``, evaluation only): the last
+        layer's poses re-triangulated from their own heatmap peaks
+        (:func:`~mvgformer.model.peak_snap.peak_step`), as an extra layer output with the last
+        layer's scores, activity and logits.
+
+        Args:
+            last: the last decoder layer's outputs (poses_3d (B, Q, J, 3), view_conf (B, V, Q, J)).
+            heatmaps: (B, V, J, H_h, W_h). net_size: (W_n, H_n).
+        """
+        B, Q, J, _ = last.poses_3d.shape
+        V = heatmaps.shape[1]
+        points, uv, weights = peak_step(
+            last.poses_3d.reshape(B, Q * J, 3),  # (B, L, 3)
+            last.view_conf.reshape(B, V, Q * J),  # (B, V, L)
+            heatmaps,
+            cams,
+            net_size,
+            self.final_step_weights,
+            self.final_step_radius,
+            self.final_step_sigma,
+            self.final_step_iterations,
+        )
+        return LayerOutput(
+            poses_3d=points.view(B, Q, J, 3).to(last.poses_3d.dtype),
+            scores=last.scores,
+            active=last.active,
+            logits=last.logits,
+            poses_2d=uv.view(B, V, Q, J, 2),
+            view_conf=weights.view(B, V, Q, J),
+        )

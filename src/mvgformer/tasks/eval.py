@@ -194,6 +194,21 @@ def postprocess_overrides(cfg: DictConfig) -> Dict[str, Any]:
     return {k: v for k, v in (plain(cfg.get("postprocess")) or {}).items() if v is not None}
 
 
+def network_overrides(cfg: DictConfig, ckpt: Mapping[str, Any]) -> Optional[Dict[str, Any]]:
+    """The network config to build, or None for the checkpoint's own: ``cfg.model.net`` (a
+    config to check the weights against) and the evaluation-time settings ``eval_layers``,
+    ``final_step`` and ``net_overrides`` (any other ``model.net`` entry) laid over it."""
+    net = plain(cfg.model.net) if cfg.get("model") is not None and cfg.model.get("net") is not None else None
+    extra = dict(plain(cfg.get("net_overrides")) or {})
+    if cfg.get("eval_layers") is not None:  # run the refinement longer than it was trained
+        extra["eval_layers"] = int(cfg.eval_layers)
+    if cfg.get("final_step") is not None:  # the learning-free last step (model.net.final_step)
+        extra["final_step"] = str(cfg.final_step)
+    if not extra:
+        return net
+    return {**(net or dict(ckpt["hyper_parameters"]["net"])), **extra}
+
+
 def training_input_size(ckpt: Mapping[str, Any]) -> Optional[List[int]]:
     """The network input size [W, H] the checkpoint was trained at (its run config), or None."""
     shared = (run_config(ckpt).get("data") or {}).get("shared") or {}
@@ -217,9 +232,7 @@ def evaluate_checkpoint(cfg: DictConfig, ckpt_path: str, out: Path, trainer=None
     actors = plain(cfg.sources.get("actors")) or {}
     size = plain(cfg.get("input_size")) or training_input_size(ckpt)
     shared = {"input_size": size} if size else {}
-    net = plain(cfg.model.net) if cfg.get("model") is not None and cfg.model.get("net") is not None else None
-    if cfg.get("eval_layers") is not None:  # run the refinement longer than it was trained
-        net = {**(net or dict(ckpt["hyper_parameters"]["net"])), "eval_layers": int(cfg.eval_layers)}
+    net = network_overrides(cfg, ckpt)
     if trainer is None:
         from hydra.utils import instantiate
 

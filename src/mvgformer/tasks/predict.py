@@ -68,7 +68,7 @@ from ..viz.overlays import draw_overlays, write_frame_viz
 from ..viz.video import Videos, VideoWriteError
 from .checkpoint import CheckpointError, build_module, load_checkpoint
 from .config_tools import plain
-from .eval import postprocess_overrides, rig_centre, training_input_size, training_space
+from .eval import network_overrides, postprocess_overrides, rig_centre, training_input_size, training_space
 from .hydra_app import hydra_app, quiet_known_warnings
 from .locations import output_dir
 from .predict_outputs import output_world, skipped_views, write_poses
@@ -317,7 +317,13 @@ def predict(cfg: DictConfig, out: Path) -> Dict[str, Any]:
                 todo[:1],
             )
         device = _device(str(cfg.get("device", "cpu")))
-        module = build_module(ckpt, ["predict"], postprocess=postprocess_overrides(cfg), where=str(cfg.ckpt))
+        module = build_module(
+            ckpt,
+            ["predict"],
+            net=network_overrides(cfg, ckpt),
+            postprocess=postprocess_overrides(cfg),
+            where=str(cfg.ckpt),
+        )
         module = module.to(device).eval()
         num_joints = int(ckpt["hyper_parameters"]["net"].get("num_joints", 15))
         convention = joint_convention(num_joints)
