@@ -1,6 +1,7 @@
 """Package a trained run as the packaged pre-trained MVGFormer (``ckpt=packaged``).
 
     python benchmarks/package_model.py outputs/anyrig/run [--frames 50] [--metrics SUITE/metrics.json]
+        [--net final_step=peaks]
 
 All or nothing: the new checkpoint and its metadata replace the packaged pair together, and only
 after the suite passed; until then they are staged in a hidden folder beside the packaged files,
@@ -10,7 +11,9 @@ leaves the packaged pair as it was.
 1. slims ``RUN/checkpoints/best.ckpt`` to what evaluation needs with float16 weights (staged);
 2. runs ``mvgformer-suite suite=generalization sources.frames=N`` on the staged file (or takes a
    suite run's ``metrics.json`` given with ``--metrics``: a run of this very checkpoint), and
-   checks that every suite set has its metrics;
+   checks that every suite set has its metrics (``--net KEY=VALUE``: an evaluation-time network
+   setting, e.g. ``final_step=peaks``, written into the package's config first, so the suite and
+   every later ``ckpt=packaged`` run use it; recorded as ``evaluation_settings``);
 3. writes the metadata (``mvgformer_anyrig.json``): the run config, the commit the run trained
    at (recorded in its checkpoint by training; ``--commit`` only for a run that predates that),
    the exact command, the frames, the wall clock, the machine (CPU with its vector flags,
@@ -25,6 +28,7 @@ from __future__ import annotations
 import argparse
 import csv
 import hashlib
+import inspect
 import json
 import os
 import shutil
@@ -39,6 +43,7 @@ import yaml
 from omegaconf import OmegaConf
 
 from machine import machine_line  # benchmarks/machine.py
+from mvgformer.model import MVGFormer
 from mvgformer.tasks.checkpoint import load_checkpoint, run_config, save_weights
 from mvgformer.tasks.packaged import packaged_model_path, slim_checkpoint
 
@@ -158,6 +163,22 @@ def check_suite(table: Mapping[str, Any], sets: Sequence[str], where: Path) -> N
         raise PackagingError(f"{where}: no test/<set>/ap100 and recall500 for suite sets {missing}")
 
 
+def evaluation_settings(ckpt: Dict[str, Any], items: Sequence[str], where: str) -> Dict[str, Any]:
+    """Set each ``KEY=VALUE`` of ``items`` in the checkpoint's ``hyper_parameters.net`` (in place):
+    evaluation-time settings the package ships with (``final_step=peaks``); a key the network
+    does not have is refused. Returns them (parsed as YAML scalars)."""
+    net = ckpt["hyper_parameters"]["net"]
+    known = set(inspect.signature(MVGFormer).parameters)
+    out: Dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or key not in known:
+            raise PackagingError(f"{where}: --net {item!r} is not KEY=VALUE of a model.net setting")
+        out[key] = yaml.safe_load(value)
+    net.update(out)
+    return out
+
+
 def sha256(path: Path) -> str:
     digest = hashlib.sha256()
     with path.open("rb") as f:
@@ -182,10 +203,12 @@ def package(
     overrides: Sequence[str] = (),
     suite: str = "generalization",
     suite_dir: Optional[Path] = None,
+    net_settings: Sequence[str] = (),
 ) -> Dict[str, Any]:
     """Package ``run`` (see the module docstring); returns the metadata written."""
     source = run / "checkpoints" / checkpoint
     ckpt = load_checkpoint(source)
+    settings = evaluation_settings(ckpt, net_settings, str(source))
     trained_at = training_commit(ckpt, commit, str(source))
     cfg = run_config(ckpt)
     command = run_command(run)  # fails early on a run without its .hydra record
@@ -225,6 +248,7 @@ def package(
             "cpu": machine_line(),
             "torch": torch.__version__,
             "selected_by": f"{cfg.get('monitor')} ({cfg.get('monitor_mode')})",
+            "evaluation_settings": settings,
             "suite": {
                 "name": str(_suite_config(metrics_file.parent).suite.get("name", suite)),
                 "dir": str(metrics_file.parent),
@@ -253,6 +277,9 @@ def main(argv: Optional[List[str]] = None) -> None:
     parser.add_argument("--suite", default="generalization", help="the suite config (conf/suite/) to run")
     parser.add_argument("--suite-dir", type=Path, help="the suite run's folder (outputs/package_suite/<time>)")
     parser.add_argument("--override", action="append", default=[], help="an extra Hydra override of the suite run")
+    parser.add_argument(
+        "--net", action="append", default=[], help="KEY=VALUE: an evaluation-time model.net setting to ship"
+    )
     args = parser.parse_args(argv)
     try:
         package(
@@ -265,6 +292,7 @@ def main(argv: Optional[List[str]] = None) -> None:
             args.override,
             args.suite,
             args.suite_dir,
+            args.net,
         )
     except PackagingError as exc:
         sys.exit(f"package_model: {exc}; nothing was replaced")

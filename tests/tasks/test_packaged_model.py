@@ -245,3 +245,21 @@ def test_a_run_that_records_no_training_commit_needs_one(run_and_suite, tmp_path
     with pytest.raises(pm.PackagingError, match=f"trained at commit {re.escape(recorded)}"):
         pm.package(run, out_dir=tmp_path / "out", metrics_file=suite / "metrics.json", commit="0" * 40)
     assert {p.name: p.read_bytes() for p in (tmp_path / "out").iterdir()} == before
+
+
+def test_packaging_ships_evaluation_settings_in_the_checkpoint_and_refuses_unknown_ones(run_and_suite, tmp_path):
+    run, suite = run_and_suite
+    pm = _package_model()
+    meta = pm.package(
+        run, out_dir=tmp_path / "out", metrics_file=suite / "metrics.json", net_settings=["final_step=peaks"]
+    )
+    assert meta["evaluation_settings"] == {"final_step": "peaks"}
+    packed = torch.load(tmp_path / "out" / "mvgformer_anyrig.ckpt", weights_only=True)
+    assert packed["hyper_parameters"]["net"]["final_step"] == "peaks"  # every ckpt=... run uses it
+    assert build_module(load_checkpoint(tmp_path / "out" / "mvgformer_anyrig.ckpt"), ["x"]).net.final_step == "peaks"
+    before = {p.name: p.read_bytes() for p in (tmp_path / "out").iterdir()}
+    with pytest.raises(pm.PackagingError, match="no_such_setting"):
+        pm.package(
+            run, out_dir=tmp_path / "out", metrics_file=suite / "metrics.json", net_settings=["no_such_setting=1"]
+        )
+    assert {p.name: p.read_bytes() for p in (tmp_path / "out").iterdir()} == before
