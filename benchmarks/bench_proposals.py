@@ -1,5 +1,6 @@
 """What proposal-seeded queries cost: the main job's training step with ``query_init=grid`` and
-with ``query_init=proposals`` (lever ``proposals``), at 5 and at 10 Panoptic views, and the
+with ``query_init=proposals`` (the default's queries; both with the learned view weights,
+``lever=learned_weights``), at 5 and at 10 Panoptic views, and the
 learning-free pipeline alone (heatmaps -> poses, the baseline's cost without its backbone).
 
     python benchmarks/bench_proposals.py [--views 5 10] [--steps 8]
@@ -124,7 +125,7 @@ def main() -> None:
         for V in a.views:
             print(f"| {V} | {pipeline_ms(frames(V, a.steps + 1)):.1f} |")
         return
-    nets = modules({"grid": [], "proposals": ["lever=proposals"]})
+    nets = modules({"grid": ["lever=grid", "model.net.view_weights=learned"], "proposals": ["lever=learned_weights"]})
     print("| views | grid step (ms) | proposals step (ms) | ratio | pipeline alone, ideal heatmaps (ms) |")
     print("|---|---|---|---|---|")
     for V in a.views:

@@ -5,3 +5,4 @@ defaults:
 
 net:
   geometry: regression
+  final_step: none             # the ablation compares learned with triangulated geometry: no re-triangulation

@@ -31,22 +31,22 @@ net:
   share_layers: false          # one set of decoder weights for all layers
   eval_layers: null            # layer applications at evaluation (null: num_layers); the extra ones
                                # apply the last (or the shared) layer again
-  final_step: none             # none | peaks: at evaluation, re-triangulate the last layer's joints
-                               # from their own heatmap peaks nearby (an extra output layer)
+  final_step: peaks            # none (published) | peaks: at evaluation, re-triangulate the last
+                               # layer's joints from their own heatmap peaks nearby (an extra output layer)
   final_step_weights: product  # heatmap | product (peak height x the last layer's view confidence)
   final_step_radius: 4         # heatmap pixels searched around each projected joint
   final_step_sigma: 2.0        # heatmap pixels, the distance prior on the peaks
   final_step_iterations: 2     # project-snap-triangulate rounds
   embedding: person            # person | joint | human (appearance embedding of the queries)
-  query_init: grid             # grid | refine | gt_noise | proposals (the learning-free pipeline's
-                               # poses in the first num_proposals slots, the grid in the rest)
+  query_init: proposals        # grid (published) | refine | gt_noise | proposals (the learning-free
+                               # pipeline's poses in the first num_proposals slots, the grid in the rest)
   gt_noise_sigma: 100.0
-  num_proposals: 0             # query_init=proposals: slots proposals may fill (of num_queries)
-  proposal_copies: 1           # training: slots per proposal (the copies after the first jittered)
-  proposal_jitter: 0.0         # mm, std of the copies' shift
+  num_proposals: 16            # query_init=proposals: slots proposals may fill (of num_queries)
+  proposal_copies: 2           # training: slots per proposal (the copies after the first jittered)
+  proposal_jitter: 100.0       # mm, std of the copies' shift
   proposal_settings: {}        # the pipeline's settings (mvgformer.proposals.ProposalSettings;
                                # the baseline's defaults)
-  view_weights: learned        # learned (published) | heatmap | product | gated: the triangulation's
+  view_weights: product        # learned (published) | heatmap | product | gated: the triangulation's
                                # per-view weights (heatmap evidence at the refined 2D joints)
   view_weights_from: 0         # the first layer using view_weights (earlier ones: learned)
   heatmap_window: 3            # heatmap pixels: the evidence is the max over this neighbourhood

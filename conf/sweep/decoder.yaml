@@ -1,13 +1,14 @@
 # @package _global_
-# Sweep: the decoder ablation of docs/results.md "A decoder as accurate as its evidence": each
-# lever of the occlusion-aware fusion and the proposal-seeded queries alone, and combined
-# (conf/lever/; `ref` changes nothing), at the screening budget:
+# Sweep: the decoder ablation of docs/results.md "A decoder as accurate as its evidence": the
+# default decoder (`ref`: proposal-seeded queries, heatmap-times-learned view weights, the
+# learning-free last step) with each of them taken back alone, all of them (`published_decoder`),
+# and the other view weights (conf/lever/), at the screening budget:
 #
 #   mvgformer-train sweep=decoder experiment=cpu_sweep
-#   mvgformer-train sweep=decoder experiment=cpu_sweep lever=ref,proposals seed=1
+#   mvgformer-train sweep=decoder experiment=cpu_sweep lever=ref,published_decoder seed=1
 hydra:
   mode: MULTIRUN
   sweeper:
     params:
-      lever: ref,heat_product,heat_only,heat_gated,proposals,proposals_product
+      lever: ref,published_decoder,grid,learned_weights,no_step,heat_only,heat_gated
 sweep_name: decoder
