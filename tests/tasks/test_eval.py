@@ -191,7 +191,12 @@ def test_a_user_rig_suite_set_runs_from_a_calibration_file_alone(trained_run, tm
     ]
     folder = write_calibration(mine, tmp_path / "my_calibration", "easymocap")
     ckpt = trained_run / "checkpoints" / "best.ckpt"
-    out, metrics = _eval(tmp_path, ckpt, "suite=user_rig", f"suite.sets.user_rig.rig={folder}", "sources.frames=2")
+    # the tiny run's backbone (100 steps from scratch) gives noise heatmaps, which the default decoder's
+    # heatmap-weighted triangulation would follow: its published weights find someone on 2 frames
+    learned = "+net_overrides.view_weights=learned"
+    out, metrics = _eval(
+        tmp_path, ckpt, "suite=user_rig", f"suite.sets.user_rig.rig={folder}", "sources.frames=2", learned
+    )
     assert {k.split("/")[1] for k in metrics} == {"user_rig"}
     assert metrics["test/user_rig/recall500"] >= 0 and np.isfinite(metrics["test/user_rig/mpjpe"])
     rows = list(csv.DictReader((out / "results.csv").open()))
