@@ -26,7 +26,7 @@ from .decoder import DecoderLayer, real_entries
 from .heatmaps import heatmap_evidence
 from .losses import inverse_sigmoid
 from .outputs import LayerOutput, NetworkOutput
-from .peak_snap import STEP_WEIGHTS, peak_step
+from .peak_snap import check_step_settings, peak_step
 from .queries import QueryEmbedding, grid_anchors, mean_pose, noisy_gt_anchors, proposal_anchors
 from .sampling import as_rows
 
@@ -161,13 +161,7 @@ class MVGFormer(nn.Module):
         super().__init__()
         if final_step not in FINAL_STEPS:
             raise ValueError(f"final_step must be one of {FINAL_STEPS}, got '{final_step}'")
-        if final_step_weights not in STEP_WEIGHTS:
-            raise ValueError(f"final_step_weights must be one of {STEP_WEIGHTS}, got '{final_step_weights}'")
-        if int(final_step_radius) < 0 or float(final_step_sigma) <= 0 or int(final_step_iterations) < 1:
-            raise ValueError(
-                "final_step_radius must be >= 0, final_step_sigma > 0 and final_step_iterations >= 1, got "
-                f"{final_step_radius}, {final_step_sigma}, {final_step_iterations}"
-            )
+        check_step_settings(final_step_weights, final_step_radius, final_step_sigma, final_step_iterations)
         self.final_step, self.final_step_weights = final_step, final_step_weights
         self.final_step_radius, self.final_step_sigma = int(final_step_radius), float(final_step_sigma)
         self.final_step_iterations = int(final_step_iterations)

@@ -26,6 +26,17 @@ MIN_LOG = -1e4  # the log posterior of a window pixel outside the heatmap
 MIN_PEAK = 0.05  # a view whose heatmap peak near a joint is lower than this is no evidence of it
 
 
+def check_step_settings(weights: str, radius: int, sigma: float, iterations: int) -> None:
+    """Refuse settings of the step that cannot run, naming the ``model.net.final_step_*`` entry."""
+    if weights not in STEP_WEIGHTS:
+        raise ValueError(f"final_step_weights must be one of {STEP_WEIGHTS}, got '{weights}'")
+    if int(radius) < 0 or float(sigma) <= 0 or int(iterations) < 1:
+        raise ValueError(
+            "final_step_radius must be >= 0, final_step_sigma > 0 and final_step_iterations >= 1, got "
+            f"{radius}, {sigma}, {iterations}"
+        )
+
+
 @torch.no_grad()
 def snap_to_peaks(
     heatmaps: Tensor, uv: Tensor, stride: float, radius: int = 4, sigma: float = 2.0
@@ -121,10 +132,7 @@ def peak_step(
         points (B, L, 3), uv (B, V, L, 2) network pixels of the last round's peaks, and its
         weights (B, V, L) (a distribution over the views where the joint has evidence).
     """
-    if weights not in STEP_WEIGHTS:
-        raise ValueError(f"final_step_weights must be one of {STEP_WEIGHTS}, got '{weights}'")
-    if iterations < 1:
-        raise ValueError(f"final_step_iterations must be >= 1, got {iterations}")
+    check_step_settings(weights, radius, sigma, iterations)
     stride = net_size[0] / heatmaps.shape[-1]
     net = torch.tensor(net_size, dtype=torch.float32, device=heatmaps.device)
     points = points.float()
@@ -134,7 +142,7 @@ def peak_step(
         r, inside = project_to_views(points, cams, net_size)  # (B, V, L, 2) in [0, 1], (B, V, L)
         uv, height = snap_to_peaks(heatmaps, r * net, stride, radius, sigma)
         evident = inside & (height >= MIN_PEAK)  # (B, V, L)
-        w = view_weights(weights, logits, height * inside, present=evident)  # (B, V, L)
+        w = view_weights(weights, logits, height, present=evident)  # (B, V, L), 0 where not evident
         X, valid = triangulate_from_views(uv, w, cams)
         keep = valid & (evident.sum(1) >= 2)  # (B, L)
         points = torch.where(keep.unsqueeze(-1), X.float(), points)
