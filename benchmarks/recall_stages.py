@@ -3,14 +3,17 @@ from the last decoder layer to the ranked detections, on unseen synthetic frames
 
     python benchmarks/recall_stages.py outputs/study/mvgformer/checkpoints/best.ckpt [--frames 100]
         [--filter-threshold 0.1] [--score-threshold 0.1] [--no-nms] [--rig campus] [--cameras CMU1]
+        [--final-step none | peaks]
 
 Stages, each a share of the true persons with a pose under 100 / 150 / 300 mm (and the median
 error of the nearest pose): (0) the learning-free proposals (:func:`mvgformer.proposals.propose`
 on the backbone's heatmaps: what ``query_init=proposals`` starts from) and each decoder layer's
-Q queries when none is filtered; (1) any of the Q queries after the last layer when no query is filtered between
-layers (every query refined by every layer); (2) any query still active after the between-layer
-filtering (the evaluation's forward); (3) any active query above the detection threshold; (4) any
-detection after NMS and the top-K cut, i.e. the AP100 criterion without the ranking (recall100).
+Q queries when none is filtered (and the learning-free last step's, ``model.net.final_step``,
+where the checkpoint has it or ``--final-step peaks`` sets it); (1) any of the Q queries after
+the last output when no query is filtered between layers (every query refined by every layer);
+(2) any query still active after the between-layer filtering (the evaluation's forward); (3) any
+active query above the detection threshold; (4) any detection after NMS and the top-K cut, i.e.
+the AP100 criterion without the ranking (recall100).
 Then AP100 as evaluated (PoseAP over the ranked detections), with the detections re-ranked by
 their true error (an oracle ranking of the same detections: what the classifier's scores cost in
 the ranking), and with each detection replaced by the most accurate candidate NMS counted as its
@@ -56,6 +59,7 @@ def main() -> None:
     ap.add_argument("--nms-keep", default=None, help="top | medoid | mean (default: the checkpoint's)")
     ap.add_argument("--rig", default="panoptic", help="panoptic | shelf | campus | a calibration file")
     ap.add_argument("--cameras", default=None, help="an arrangement (default CMU0 on panoptic, else all cameras)")
+    ap.add_argument("--final-step", default=None, help="none | peaks (default: the checkpoint's model.net.final_step)")
     a = ap.parse_args()
     torch.set_num_threads(1)
     ckpt = load_checkpoint(a.ckpt)
@@ -69,9 +73,13 @@ def main() -> None:
         post["nms"] = False
     if a.nms_keep is not None:
         post["nms_keep"] = a.nms_keep
+    if a.final_step is not None:
+        net.final_step = a.final_step
     cameras = a.cameras or ("CMU0" if a.rig == "panoptic" else None)
     ds = in_domain_frames(ckpt, a.frames, a.seed, a.rig, cameras)
     names = ["proposals"] + [f"layer {l + 1}, all queries" for l in range(net.eval_layers)]
+    if net.final_step != "none":
+        names.append(f"the last step ({net.final_step}), all queries")
     names += ["all queries", "active", "above threshold", "detections"]
     stages: Dict[str, List[float]] = {k: [] for k in names}
     ap_eval, ap_oracle, ap_pick = PoseAP(), PoseAP(), PoseAP()
@@ -86,8 +94,8 @@ def main() -> None:
             net.filter_queries = False
             unfiltered = net(b)
             everything = unfiltered.last
-            for l, layer in enumerate(unfiltered.layers):
-                stages[f"layer {l + 1}, all queries"] += nearest(person_errors(layer.poses_3d[0], gt, vis), P)
+            for name, layer in zip(names[1:], unfiltered.layers):  # each layer, then the last step
+                stages[name] += nearest(person_errors(layer.poses_3d[0], gt, vis), P)
             net.filter_queries = True
             last = net(b).last
             stages["all queries"] += nearest(person_errors(everything.poses_3d[0], gt, vis), P)
