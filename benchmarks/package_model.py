@@ -16,9 +16,10 @@ leaves the packaged pair as it was.
    every later ``ckpt=packaged`` run use it; recorded as ``evaluation_settings``);
 3. writes the metadata (``mvgformer_anyrig.json``): the run config, the commit the run trained
    at (recorded in its checkpoint by training; ``--commit`` only for a run that predates that),
-   the exact command, the frames, the wall clock, the machine (CPU with its vector flags,
-   ``benchmarks/machine.py``), the suite's frames per set as its own config ran them, the
-   metrics per suite set and the checkpoint's sha256;
+   the exact command, the frames (the run's, and those of the packaged checkpoint's step), the
+   wall clock, the machine (CPU with its vector flags, ``benchmarks/machine.py``), the suite's
+   frames per set as its own config ran them, the metrics per suite set and the checkpoint's
+   sha256;
 4. renames the staged checkpoint, then the metadata, over the packaged pair (``--out DIR``
    elsewhere).
 """
@@ -65,8 +66,11 @@ def run_command(run: Path) -> str:
     return " ".join(["mvgformer-train", *shown])
 
 
-def wall_clock(run: Path) -> dict:
-    """Training wall clock (seconds, validation included) from the learning curve, if written."""
+def wall_clock(run: Path, step: Optional[int] = None) -> dict:
+    """Training wall clock (seconds, validation included) and frames from the learning curve, if
+    written: the whole run's (``frames_seen``, ``fit_wall_s``) and, where a validation row has
+    the packaged checkpoint's optimizer ``step``, the frames its weights were trained on
+    (``checkpoint_frames``: a best checkpoint that is not the last)."""
     curve = run / "learning_curve.csv"
     if not curve.is_file():
         return {}
@@ -74,7 +78,11 @@ def wall_clock(run: Path) -> dict:
     if not rows:
         return {}
     last = rows[-1]
-    return {"frames_seen": int(float(last["frames"])), "fit_wall_s": round(float(last["elapsed_s"]), 1)}
+    out = {"frames_seen": int(float(last["frames"])), "fit_wall_s": round(float(last["elapsed_s"]), 1)}
+    at = [r for r in rows if step is not None and int(float(r["step"])) == step]
+    if at:
+        out["checkpoint_frames"] = int(float(at[-1]["frames"]))
+    return out
 
 
 def training_commit(ckpt: Mapping[str, Any], given: Optional[str], where: str) -> str:
@@ -244,7 +252,8 @@ def package(
             "command": command,
             "commit": trained_at,
             "frames": int(cfg["data"]["train"]["num_frames"]),
-            **wall_clock(run),
+            "checkpoint_step": ckpt.get("global_step"),
+            **wall_clock(run, ckpt.get("global_step")),
             "cpu": machine_line(),
             "torch": torch.__version__,
             "selected_by": f"{cfg.get('monitor')} ({cfg.get('monitor_mode')})",

@@ -1,10 +1,12 @@
 # @package _global_
 # The recipe of the packaged any-rig MVGFormer (src/mvgformer/resources/models/, `ckpt=packaged`;
-# the shipped file was trained at commit cc6ead3, with the published decoder, for 9600 frames, and
-# ships with final_step=peaks; today's default decoder reached less in 4800 frames, docs/results.md):
+# the shipped file is today's default decoder from this recipe with data.train.num_frames=4800
+# trainer.val_check_interval=1200, at commit f20eaef, its best validation at 3600 frames, shipped
+# with final_step=peaks; docs/results.md):
 # the CPU model on rig-randomized frames (conf/data/synthetic_anyrig.yaml: a random rig of 3-10
 # cameras and a random 3-12 m capture space per frame, no camera of a packaged rig), 100 queries
-# (a 10 x 10 grid over each frame's space: 0.4-1.3 m apart), one process with a rendering
+# (the learning-free proposals in up to 16, the rest a 10 x 10 grid over each frame's space:
+# 0.4-1.3 m apart), one process with a rendering
 # worker, validation on 50 frames of unseen random rigs every 2400 frames (learning_curve.csv).
 #
 #   OMP_NUM_THREADS=1 mvgformer-train experiment=anyrig        one core for the model, one worker renders

@@ -17,19 +17,16 @@ from .conftest import one_thread
 SHIFT = 1234.0
 
 
-# Measured on this footage with the packaged model as shipped since 2026-12-20 (with its
-# final_step=peaks; up estimated; python benchmarks/floor_passes.py --passes 1,2,3,5,8), the
-# floor's error after:
+# Measured on this footage with the packaged model (python benchmarks/floor_passes.py --passes
+# 1,2,3,5,8; up estimated), the floor's error after:
 #   the provisional floor alone (1 m below the optical axes' meeting point)  328 mm
-#   one correction pass                                                      228 mm
-#   two passes (floor=auto)                                                  146 mm
-#   three passes                                                              69 mm
-#   five / eight passes                                                   29 / 37 mm
-# (before the step: 292, 226, 192 mm after one, two, three passes). The issue's target is 30 mm;
-# floor=auto's two passes do not reach it: each pass closes part of the error, as the model's
-# ankles move by only part of a change of the floor. The tolerance sits between the two passes
-# and a broken correction (none 328 mm, a single pass 228) with about 40 mm to either side.
-FLOOR_TOLERANCE = 190.0
+#   one correction pass                                                       17.5 mm
+#   two passes (floor=auto), three, five, eight                               19.2 mm
+# with the model shipped since 2026-12-20 (the default decoder, 3600 random-rig frames). The model
+# before it took 228 / 146 / 69 / 29 mm after one / two / three / five passes (its ankles moved
+# by only part of a change of the floor). The tolerance is the issue's target, 30 mm: a broken
+# correction leaves the provisional floor's 328 mm.
+FLOOR_TOLERANCE = 30.0
 
 
 def test_floor_auto_recovers_the_floor_from_the_people(tmp_path):

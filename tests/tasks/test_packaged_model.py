@@ -188,6 +188,7 @@ def test_packaging_writes_the_pair_with_the_training_commit_and_the_frames_the_s
     written = json.loads((tmp_path / "out" / "mvgformer_anyrig.json").read_text())
     assert written == json.loads(json.dumps(meta)) and written["commit"] == trained_at
     assert written["suite"]["frames_per_set"] == 1  # what the suite ran, not --frames 50
+    assert written["checkpoint_step"] == torch.load(run / "checkpoints" / "best.ckpt", weights_only=True)["global_step"]
     assert written["suite"]["name"] == "in_domain" and set(written["suite"]["metrics"]) == {"CMU0"}
     assert 0.0 <= written["suite"]["metrics"]["CMU0"]["recall500"] <= 1.0
     # the CPU with its vector flags (each flag present or '-flag')
@@ -200,6 +201,26 @@ def test_packaging_writes_the_pair_with_the_training_commit_and_the_frames_the_s
         if value.is_floating_point():
             assert torch.allclose(value, best["state_dict"][key], rtol=2**-10, atol=1e-6), key
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["mvgformer_anyrig.ckpt", "mvgformer_anyrig.json"]
+
+
+def test_the_packaged_checkpoints_frames_come_from_its_own_validation_row(run_and_suite, tmp_path):
+    """A best checkpoint from the middle of a run: its frames are those of the learning-curve row
+    at its step, not the run's total (hand-written curve)."""
+    run, suite = run_and_suite
+    step = torch.load(run / "checkpoints" / "best.ckpt", weights_only=True)["global_step"]
+    curve = run / "learning_curve.csv"
+    before = curve.read_bytes() if curve.is_file() else None
+    curve.write_text(
+        "frames,step,elapsed_s,val_s\n"
+        f"{2 * step},{step},10.0,1.0\n"  # two frames per step (batch 2)
+        f"{4 * step + 8},{2 * step + 4},25.5,1.0\n"
+    )
+    try:
+        meta = _package_model().package(run, out_dir=tmp_path / "out", frames=50, metrics_file=suite / "metrics.json")
+    finally:
+        curve.write_bytes(before) if before is not None else curve.unlink()
+    assert meta["checkpoint_step"] == step and meta["checkpoint_frames"] == 2 * step
+    assert meta["frames_seen"] == 4 * step + 8 and meta["fit_wall_s"] == 25.5
 
 
 def test_a_failure_after_the_suite_replaces_nothing(run_and_suite, tmp_path):

@@ -685,8 +685,8 @@ def test_align_true_predicts_in_the_calibrations_own_tilted_frame(footage, tmp_p
     gt_cam0 = [g @ R0.T + t0 for g in gt]
     err_zup = _errors_to_gt(a["poses"], a["valid"], gt)
     err_aligned = _errors_to_gt(b["poses"], b["valid"], gt_cam0)
-    assert err_zup < 300.0
-    # the issue's target is 10 %; with the packaged model the aligned run measured 229 vs 186 mm
-    # (1.23x): the yaw of camera 0's frame cannot be recovered, so the axis-aligned query grid
-    # meets the people differently, which a model this far from converged feels
-    assert err_aligned <= 1.3 * err_zup, (err_aligned, err_zup)
+    # measured with the packaged model shipped since 2026-12-20 (the default decoder, proposal
+    # queries): 76.5 mm aligned against 76.4 mm z-up (1.001x); the model before it, seeded only
+    # by the axis-aligned query grid, felt camera 0's unrecoverable yaw: 229 against 186 mm
+    assert err_zup < 150.0
+    assert err_aligned <= 1.1 * err_zup, (err_aligned, err_zup)
