@@ -2,10 +2,23 @@
 
 from __future__ import annotations
 
+import argparse
 from typing import Any, Mapping, Optional
 
 from mvgformer.data import AnyRigDataset, SyntheticMultiViewDataset
 from mvgformer.tasks.eval import training_input_size, training_space
+
+
+def add_rig_arguments(ap: argparse.ArgumentParser) -> None:
+    """``--rig``, ``--cameras`` and ``--final-step``: the rig a diagnosis runs on and the step's setting."""
+    ap.add_argument("--rig", default="panoptic", help="panoptic | shelf | campus | anyrig | a calibration file")
+    ap.add_argument("--cameras", default=None, help="an arrangement (default CMU0 on panoptic, else all cameras)")
+    ap.add_argument("--final-step", default=None, help="none | peaks (default: the checkpoint's model.net.final_step)")
+
+
+def rig_frames(ckpt: Mapping[str, Any], a: argparse.Namespace) -> Any:
+    """:func:`in_domain_frames` of ``a.frames`` / ``a.seed`` on the rig of :func:`add_rig_arguments`."""
+    return in_domain_frames(ckpt, a.frames, a.seed, a.rig, a.cameras or ("CMU0" if a.rig == "panoptic" else None))
 
 
 def in_domain_frames(

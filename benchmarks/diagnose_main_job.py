@@ -26,15 +26,14 @@ import argparse
 import numpy as np
 import torch
 
-from _testset import in_domain_frames
+from _testset import add_rig_arguments, rig_frames
 from mvgformer.data.collate import collate_samples
+from mvgformer.data.contract import CAMERA_KEYS
 from mvgformer.geometry.network_views import project_to_views, triangulate_from_views
 from mvgformer.lit import MVGFormerModule
 from mvgformer.model import assign
 from mvgformer.model.queries import grid_anchors, noisy_gt_anchors
 from mvgformer.tasks.checkpoint import load_checkpoint
-
-CAMS = ("K", "R", "t", "dist", "image_size", "affine")
 
 
 def main() -> None:
@@ -43,9 +42,7 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=20)
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--gt-noise", type=float, default=0.0, help="start from GT + N(0, sigma) mm (0: the query grid)")
-    ap.add_argument("--rig", default="panoptic", help="panoptic | shelf | campus | a calibration file")
-    ap.add_argument("--cameras", default=None, help="an arrangement (default CMU0 on panoptic, else all cameras)")
-    ap.add_argument("--final-step", default=None, help="none | peaks (model.net.final_step)")
+    add_rig_arguments(ap)
     a = ap.parse_args()
     torch.set_num_threads(1)
     ckpt = load_checkpoint(a.ckpt)
@@ -54,7 +51,7 @@ def main() -> None:
     module.eval()
     if a.final_step is not None:
         module.net.final_step = a.final_step
-    ds = in_domain_frames(ckpt, a.frames, a.seed, a.rig, a.cameras or ("CMU0" if a.rig == "panoptic" else None))
+    ds = rig_frames(ckpt, a)
     W, H = ds.input_size
     bb = module.net.backbone
     e_vis, e_occ, oracle = [], [], []
@@ -92,7 +89,7 @@ def main() -> None:
                 gx, gy = min(max(int(g[0]), 0), W - 1), min(max(int(g[1]), 0), H - 1)
                 (e_vis if labels[v, gy, gx] == p + 1 else e_occ).append(float((pred - g).norm()))
                 uv[0, v, p * J + j], wt[0, v, p * J + j] = pred, max(float(win.max()), 1e-3)
-            X, _ = triangulate_from_views(uv, wt, {k: s[k][None] for k in CAMS})
+            X, _ = triangulate_from_views(uv, wt, {k: s[k][None] for k in CAMERA_KEYS})
             oracle += (X[0] - s["poses_3d"][:P].reshape(-1, 3)).norm(dim=-1).view(P, J).mean(1).tolist()
             b = collate_samples([s])
             gt = b["poses_3d"][0]
@@ -112,7 +109,7 @@ def main() -> None:
             person = out.pair_person[0]
             gt2, vis2 = b["poses_2d"][0][:, person], b["joints_2d_vis"][0][:, person]  # (V, R, J, 2), (V, R, J)
             V, R, J = vis2.shape
-            cams = {k: b[k] for k in CAMS}
+            cams = {k: b[k] for k in CAMERA_KEYS}
             net_px = torch.tensor([float(W), float(H)])
             prev = anchors[0][out.pair_query[0]]  # (R, J, 3) the first layer's input
             for l, lo in enumerate(out.layers):

@@ -22,14 +22,12 @@ from typing import Dict, List
 import numpy as np
 import torch
 
-from _testset import in_domain_frames
+from _testset import add_rig_arguments, rig_frames
 from mvgformer.data.collate import collate_samples
+from mvgformer.data.contract import CAMERA_KEYS
 from mvgformer.geometry.network_views import project_to_views
 from mvgformer.model.peak_snap import snap_to_peaks
 from mvgformer.tasks.checkpoint import build_module, load_checkpoint
-
-CAMS = ("K", "R", "t", "dist", "image_size", "affine")
-SIGNALS = ("score", "height mean", "height min", "least step shift", "score x height", "least residual", "oracle")
 
 
 def main() -> None:
@@ -37,9 +35,7 @@ def main() -> None:
     ap.add_argument("ckpt")
     ap.add_argument("--frames", type=int, default=40)
     ap.add_argument("--seed", type=int, default=777, help="not 1000, the main job's test frames")
-    ap.add_argument("--rig", default="panoptic", help="panoptic | shelf | campus | anyrig | a calibration file")
-    ap.add_argument("--cameras", default=None, help="an arrangement (default CMU0 on panoptic, else all cameras)")
-    ap.add_argument("--final-step", default=None, help="none | peaks (default: the checkpoint's)")
+    add_rig_arguments(ap)
     a = ap.parse_args()
     torch.set_num_threads(1)
     ckpt = load_checkpoint(a.ckpt)
@@ -47,7 +43,7 @@ def main() -> None:
     net = module.net
     if a.final_step is not None:
         net.final_step = a.final_step
-    ds = in_domain_frames(ckpt, a.frames, a.seed, a.rig, a.cameras or ("CMU0" if a.rig == "panoptic" else None))
+    ds = rig_frames(ckpt, a)
     W, H = ds.input_size
     size = torch.tensor([float(W), float(H)])
     groups: Dict[tuple, List[np.ndarray]] = collections.defaultdict(list)
@@ -60,7 +56,7 @@ def main() -> None:
             P = int(b["person_valid"][0].sum())
             gt = b["poses_3d"][0, :P]  # (P, J, 3)
             Q, J = last.poses_3d.shape[1:3]
-            cams = {k: b[k] for k in CAMS}
+            cams = {k: b[k] for k in CAMERA_KEYS}
             r, inside = project_to_views(last.poses_3d[0].reshape(1, Q * J, 3), cams, (W, H))  # (1, V, L, 2)
             _, height = snap_to_peaks(hm[None], r * size, W / hm.shape[-1], 0, 1.0)  # (1, V, L) at the projection
             per_joint = (height * inside).sum(1) / inside.sum(1).clamp(min=1)  # (1, L)
@@ -85,8 +81,8 @@ def main() -> None:
     }
     print(f"{a.ckpt}: {a.frames} frames (seed {a.seed}, {a.rig}), final step {net.final_step}, {len(groups)} people\n")
     print("| pick by | people under 100 mm | median mm |\n|---|---|---|")
-    for name in SIGNALS:
-        picked = np.array([g[pickers[name](g), 0] for g in map(np.stack, groups.values())])
+    for name, pick in pickers.items():
+        picked = np.array([g[pick(g), 0] for g in map(np.stack, groups.values())])
         print(f"| {name} | {np.mean(picked < 100):.3f} | {np.median(picked):.1f} |")
 
 

@@ -29,7 +29,7 @@ from typing import Dict, List
 import numpy as np
 import torch
 
-from _testset import in_domain_frames
+from _testset import add_rig_arguments, rig_frames
 from mvgformer.data.collate import collate_samples
 from mvgformer.metrics import PoseAP
 from mvgformer.model.nms import nearby, postprocess
@@ -57,9 +57,7 @@ def main() -> None:
     ap.add_argument("--score-threshold", type=float, default=None, help="default: the checkpoint's")
     ap.add_argument("--no-nms", action="store_true")
     ap.add_argument("--nms-keep", default=None, help="top | medoid | mean (default: the checkpoint's)")
-    ap.add_argument("--rig", default="panoptic", help="panoptic | shelf | campus | a calibration file")
-    ap.add_argument("--cameras", default=None, help="an arrangement (default CMU0 on panoptic, else all cameras)")
-    ap.add_argument("--final-step", default=None, help="none | peaks (default: the checkpoint's model.net.final_step)")
+    add_rig_arguments(ap)
     a = ap.parse_args()
     torch.set_num_threads(1)
     ckpt = load_checkpoint(a.ckpt)
@@ -75,8 +73,7 @@ def main() -> None:
         post["nms_keep"] = a.nms_keep
     if a.final_step is not None:
         net.final_step = a.final_step
-    cameras = a.cameras or ("CMU0" if a.rig == "panoptic" else None)
-    ds = in_domain_frames(ckpt, a.frames, a.seed, a.rig, cameras)
+    ds = rig_frames(ckpt, a)
     names = ["proposals"] + [f"layer {l + 1}, all queries" for l in range(net.eval_layers)]
     if net.final_step != "none":
         names.append(f"the last step ({net.final_step}), all queries")
