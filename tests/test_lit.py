@@ -336,3 +336,89 @@ def test_a_bad_quality_layers_value_names_its_group():
 
     with pytest.raises(OptionsError, match="model.loss.quality_layers"):
         MVGFormerModule(NET, loss={"quality_layers": "some"})
+
+
+def test_quality_from_step_judges_the_last_layer_by_the_step_poses():
+    """quality_from=step: the last layer's classification term is the quality focal loss on
+    exp(-e / tau) of the errors of the poses the last step makes of the pairs' outputs (re-derived
+    in numpy from the forward and an independent run of the step), not of the outputs' own errors;
+    the backbone's heatmaps are the ground truth's Gaussians, so the step moves the joints."""
+    import math
+
+    from mvgformer.data.contract import CAMERA_KEYS
+    from mvgformer.model import assign, gaussian_heatmaps
+    from mvgformer.model.peak_snap import peak_step
+
+    torch.manual_seed(0)
+    batch = collate_samples([_frames(1, size=(128, 64))[0]])
+    net = {**NET, "final_step": "peaks", "final_step_radius": 8, "query_init": "gt_noise", "gt_noise_sigma": 40.0}
+    loss = {"ce_target": "quality", "quality_tau": 150.0}
+    layer_q = MVGFormerModule(net, assignment={"k": 2}, loss=loss)
+    step_q = MVGFormerModule(net, assignment={"k": 2}, loss={**loss, "quality_from": "step"})
+    step_q.load_state_dict(layer_q.state_dict())
+    B, V = batch["images"].shape[:2]
+    logged = {}
+    for name, m in (("layer", layer_q), ("step", step_q)):
+        encode = m.net.encode
+
+        def truth_heatmaps(images, encode=encode):  # the ground truth's heatmaps, stride 4
+            enc = encode(images)
+            hm = gaussian_heatmaps(
+                batch["poses_2d"].flatten(0, 1), batch["joints_2d_vis"].flatten(0, 1), enc.heatmaps.shape[-2:], 4.0
+            )  # (B * V, J, H_h, W_h)
+            enc.heatmaps = hm.view(B, V, *hm.shape[1:])
+            return enc
+
+        m.net.encode = truth_heatmaps
+        m.eval()  # no dropout; gt_noise anchors drawn from the same seed for both modules
+        m.log = lambda *a, **k: None
+        m.log_dict = lambda d, name=name, **k: logged.setdefault(name, {k2: float(v) for k2, v in d.items()})
+        torch.manual_seed(1)
+        m.training_step(batch, 0)
+    torch.manual_seed(1)
+    with torch.no_grad():
+        enc = step_q.net.encode(batch["images"])
+        anchors = step_q.net.initial_anchors(batch, enc)
+        pairs = assign(anchors, batch["poses_3d"], batch["person_valid"], "knn", 2)
+        out = step_q.net(batch, pairs, anchors=anchors, encoded=enc)
+    last = out.layers[-1]
+    R, J = last.pair_poses_3d.shape[1:3]
+    cams = {k: batch[k] for k in CAMERA_KEYS}
+    stepped, _, _ = peak_step(
+        last.pair_poses_3d.reshape(1, R * J, 3),
+        last.pair_view_conf.reshape(1, V, R * J),
+        enc.heatmaps,
+        cams,
+        (128, 64),
+        "product",
+        8,
+        2.0,
+        2,
+    )
+    stepped = stepped.view(R, J, 3).numpy()
+    gt = batch["poses_3d"][0].numpy()
+    moved = np.linalg.norm(stepped - last.pair_poses_3d[0].numpy(), axis=-1).mean()
+    assert moved > 1.0  # the step moved the pairs' joints (mm)
+    targets = np.zeros(last.logits.shape[1])
+    for r in range(R):
+        if bool(out.pair_mask[0, r]):
+            e = np.linalg.norm(stepped[r] - gt[int(out.pair_person[0, r])], axis=-1).mean()
+            qi = int(out.pair_query[0, r])
+            targets[qi] = max(targets[qi], math.exp(-e / 150.0))
+    p = 1 / (1 + np.exp(-last.logits[0].numpy()))
+    t = np.stack([np.zeros_like(targets), targets], 1)
+    bce = -(t * np.log(p) + (1 - t) * np.log(1 - p))
+    qfl = bce * np.abs(t - p) ** 2 * np.where(t > 0, 0.25, 0.75)
+    num = float(batch["person_valid"].sum())
+    assert logged["step"]["train/loss_ce"] == pytest.approx(qfl.sum() / num, rel=1e-4)
+    assert logged["layer"]["train/loss_ce"] != pytest.approx(logged["step"]["train/loss_ce"], rel=1e-3)
+    assert logged["step"]["train/loss_3d"] == pytest.approx(logged["layer"]["train/loss_3d"])
+
+
+def test_quality_from_step_needs_the_step():
+    from mvgformer.options import OptionsError
+
+    with pytest.raises(OptionsError, match="model.loss.quality_from"):
+        MVGFormerModule(NET, loss={"ce_target": "quality", "quality_from": "step"})
+    with pytest.raises(OptionsError, match="model.loss.quality_from"):
+        MVGFormerModule(NET, loss={"quality_from": "peaks"})

@@ -74,6 +74,8 @@ loss:
   ce_target: quality
   quality_tau: 150.0           # mm
   quality_layers: last         # last | all (every layer learns its own output's quality)
+  quality_from: layer          # layer | step: the quality of the pose the last step makes of the
+                               # output (net.final_step; what evaluation reports)
 
 assignment:
   method: knn                  # knn | hungarian

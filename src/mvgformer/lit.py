@@ -15,11 +15,12 @@ import torch.nn.functional as F
 from hydra.utils import instantiate
 from torch import Tensor
 
+from .data.contract import CAMERA_KEYS
 from .geometry import PANOPTIC15, SHELF14, convert_joints
 from .metrics import PCP, PoseAP
 from .model import assign, gaussian_heatmaps, layer_losses, postprocess, total_loss
 from .model.backbone import PoseResNet
-from .options import AssignmentOptions, LossOptions, OptimOptions, PostprocessOptions
+from .options import AssignmentOptions, LossOptions, OptimOptions, OptionsError, PostprocessOptions
 
 
 def _plain(obj: Any) -> Any:
@@ -94,6 +95,11 @@ class MVGFormerModule(L.LightningModule):
         self.net = instantiate(net, _convert_="all")
         # the defaults of each group live in mvgformer.options (unknown keys raise there)
         self.loss_cfg = LossOptions.parse(loss).as_dict()
+        if self.loss_cfg["quality_from"] == "step" and getattr(self.net, "final_step", "none") == "none":
+            raise OptionsError(
+                "model.loss.quality_from: 'step' needs the learning-free last step (model.net.final_step), "
+                f"got final_step '{getattr(self.net, 'final_step', 'none')}'"
+            )
         self.assign_cfg = AssignmentOptions.parse(assignment).as_dict()
         self.optim_cfg = OptimOptions.parse(optim).as_dict()
         self.post_cfg = PostprocessOptions.parse(postprocess).as_dict()
@@ -122,6 +128,11 @@ class MVGFormerModule(L.LightningModule):
         tau = self.loss_cfg["quality_tau"] if self.loss_cfg["ce_target"] == "quality" else None
         N = len(out.layers)
         every = self.loss_cfg["quality_layers"] == "all"
+        judged = None  # quality_from: step, the last layer's quality is that of the step's poses
+        if tau is not None and self.loss_cfg["quality_from"] == "step":
+            H, W = batch["images"].shape[-2:]
+            cams = {k: batch[k] for k in CAMERA_KEYS}
+            judged = self.net.step_pairs(out.layers[-1], encoded.heatmaps, cams, (W, H))  # (B, R, J, 3)
         per_layer = [
             layer_losses(
                 l,
@@ -133,6 +144,7 @@ class MVGFormerModule(L.LightningModule):
                 num,
                 out.pair_query,
                 tau if (i == N - 1 or every) else None,
+                judged if i == N - 1 else None,
             )
             for i, l in enumerate(out.layers)
         ]

@@ -59,7 +59,9 @@ class LossOptions(_Options):
     query's target is ``exp(-e / quality_tau)``, e its output pose's MPJPE in mm, detached;
     quality focal loss; the earlier layers keep the binary targets of the between-layer filter).
     ``quality_layers``: ``last`` (that rule) or ``all`` (every layer learns the quality of its
-    own output; pair it with a ``net.filter_threshold`` on that scale, e.g. exp(-300 / tau))."""
+    own output; pair it with a ``net.filter_threshold`` on that scale, e.g. exp(-300 / tau)).
+    ``quality_from``: ``layer`` (the last layer's own output) or ``step`` (the pose the
+    learning-free last step, ``net.final_step``, makes of it: what evaluation reports)."""
 
     GROUP = "loss"
     weights: Dict[str, float] = field(default_factory=lambda: {"loss_3d": 5.0, "loss_2d": 5.0, "loss_ce": 2.0})
@@ -67,6 +69,7 @@ class LossOptions(_Options):
     ce_target: str = "binary"
     quality_tau: float = 100.0
     quality_layers: str = "last"
+    quality_from: str = "layer"
 
     def check(self) -> None:
         unknown = sorted(set(self.weights) - set(LOSS_TERMS))
@@ -76,6 +79,7 @@ class LossOptions(_Options):
         _choice("loss", "layer_weighting", self.layer_weighting, ("none", "exp", "linear", "final_only"))
         _choice("loss", "ce_target", self.ce_target, ("binary", "quality"))
         _choice("loss", "quality_layers", self.quality_layers, ("last", "all"))
+        _choice("loss", "quality_from", self.quality_from, ("layer", "step"))
         if not float(self.quality_tau) > 0:
             raise OptionsError(f"model.loss.quality_tau: expected > 0 (mm), got {self.quality_tau}")
         self.quality_tau = float(self.quality_tau)

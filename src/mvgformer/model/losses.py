@@ -9,7 +9,9 @@
   positives ``[0, 1]``, all others ``[0, 0]``; or (``ce_target: quality``) a quality target:
   an assigned query's second target is ``exp(-e / tau)``, e the MPJPE (mm) of its output pose at
   that layer (detached), with the quality focal loss of Li et al. 2020 (``|t - p|^2`` times the
-  binary cross-entropy), so the score ranks a person's duplicates by their accuracy.
+  binary cross-entropy), so the score ranks a person's duplicates by their accuracy. With
+  ``quality_from: step`` e is the error of the pose the learning-free last step makes of that
+  output (what evaluation reports), so the score ranks what is reported.
 All are normalised by the number of ground-truth persons in the (global) batch.
 """
 
@@ -94,6 +96,7 @@ def layer_losses(
     num_samples: float,
     pair_query: Optional[Tensor] = None,
     quality_tau: Optional[float] = None,
+    quality_poses: Optional[Tensor] = None,
 ) -> Dict[str, Tensor]:
     """Losses of one layer.
 
@@ -108,6 +111,8 @@ def layer_losses(
         num_samples: number of ground-truth persons, >= 1.
         pair_query: (B, R) long, the query of each pair; with ``quality_tau`` (mm) the
             classification targets are :func:`quality_targets` and the loss the quality focal loss.
+        quality_poses: (B, R, J, 3) the poses whose error sets the quality targets (default the
+            layer's ``pair_poses_3d``; ``quality_from: step`` passes the last step's).
     Returns:
         ``loss_3d``, ``loss_2d``, ``loss_ce`` scalars.
     """
@@ -133,7 +138,8 @@ def layer_losses(
         if pair_query is None:
             raise ValueError("quality classification targets need pair_query")
         Q = layer.logits.shape[1]
-        targets[..., 1] = quality_targets(layer.pair_poses_3d, gt3, vis3, pair_query, Q, quality_tau)
+        judged = layer.pair_poses_3d if quality_poses is None else quality_poses
+        targets[..., 1] = quality_targets(judged, gt3, vis3, pair_query, Q, quality_tau)
         loss_ce = quality_focal_loss(layer.logits, targets).sum() / num_samples
     return {"loss_3d": loss_3d, "loss_2d": loss_2d, "loss_ce": loss_ce}
 

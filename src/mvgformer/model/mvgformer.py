@@ -409,7 +409,7 @@ class MVGFormer(nn.Module):
             prob_full = torch.zeros(B, Q, 2, device=dev, dtype=res.prob.dtype)
             prob_full = prob_full.scatter(1, sel.unsqueeze(-1).expand(-1, -1, 2), res.prob)
             scores = scores.scatter(1, sel, res.prob[..., 1].to(scores.dtype))
-            pair_3d = pair_2d = None
+            pair_3d = pair_2d = pair_conf = None
             if official_flow:  # every query stays; outputs of the unselected ones are 0 (3D and 2D)
                 real_b, real_r = real_entries(res.refined, res.refined_count)
                 queries = res.refined[real_b, real_r]  # (M,) (all queries are in sel: ids as is)
@@ -434,6 +434,7 @@ class MVGFormer(nn.Module):
             else:
                 R = refine_idx.shape[1]
                 pair_3d, pair_2d = res.refined_3d.view(B, R, J, 3), res.uv.view(B, V, R, J, 2)
+                pair_conf = res.conf.view(B, V, R, J)
             out.layers.append(
                 LayerOutput(
                     poses_3d=ref_full.view(B, Q, J, 3),
@@ -444,6 +445,7 @@ class MVGFormer(nn.Module):
                     view_conf=view_conf.view(B, V, Q, J),
                     pair_poses_3d=pair_3d,
                     pair_poses_2d=pair_2d,
+                    pair_view_conf=pair_conf,
                 )
             )
         if self.final_step != "none" and pairs is None and not self.training:
@@ -462,11 +464,49 @@ class MVGFormer(nn.Module):
             last: the last decoder layer's outputs (poses_3d (B, Q, J, 3), view_conf (B, V, Q, J)).
             heatmaps: (B, V, J, H_h, W_h). net_size: (W_n, H_n).
         """
-        B, Q, J, _ = last.poses_3d.shape
+        points, uv, weights = self._step(last.poses_3d, last.view_conf, heatmaps, cams, net_size)
+        return LayerOutput(
+            poses_3d=points.to(last.poses_3d.dtype),
+            scores=last.scores,
+            active=last.active,
+            logits=last.logits,
+            poses_2d=uv,
+            view_conf=weights,
+        )
+
+    @torch.no_grad()
+    def step_pairs(
+        self, layer: LayerOutput, heatmaps: Tensor, cams: Dict[str, Tensor], net_size: Tuple[int, int]
+    ) -> Tensor:
+        """Training: the poses the learning-free last step makes of a layer's assigned pairs
+        (what evaluation reports for those queries), detached.
+
+        Args:
+            layer: a training forward's layer (pair_poses_3d (B, R, J, 3), pair_view_conf (B, V, R, J)).
+            heatmaps: (B, V, J, H_h, W_h). net_size: (W_n, H_n).
+        Returns:
+            (B, R, J, 3) mm.
+        """
+        if self.final_step == "none":
+            raise ValueError("the last step's pair poses need model.net.final_step other than 'none'")
+        points, _, _ = self._step(layer.pair_poses_3d.detach(), layer.pair_view_conf.detach(), heatmaps, cams, net_size)
+        return points.to(layer.pair_poses_3d.dtype)
+
+    def _step(
+        self, poses: Tensor, view_conf: Tensor, heatmaps: Tensor, cams: Dict[str, Tensor], net_size: Tuple[int, int]
+    ) -> Tuple[Tensor, Tensor, Tensor]:
+        """:func:`~mvgformer.model.peak_snap.peak_step` with this network's step settings.
+
+        Args:
+            poses: (B, R, J, 3) mm; view_conf: (B, V, R, J).
+        Returns:
+            poses (B, R, J, 3), uv (B, V, R, J, 2), weights (B, V, R, J).
+        """
+        B, R, J, _ = poses.shape
         V = heatmaps.shape[1]
         points, uv, weights = peak_step(
-            last.poses_3d.reshape(B, Q * J, 3),  # (B, L, 3)
-            last.view_conf.reshape(B, V, Q * J),  # (B, V, L)
+            poses.reshape(B, R * J, 3),  # (B, L, 3)
+            view_conf.reshape(B, V, R * J),  # (B, V, L)
             heatmaps,
             cams,
             net_size,
@@ -475,11 +515,4 @@ class MVGFormer(nn.Module):
             self.final_step_sigma,
             self.final_step_iterations,
         )
-        return LayerOutput(
-            poses_3d=points.view(B, Q, J, 3).to(last.poses_3d.dtype),
-            scores=last.scores,
-            active=last.active,
-            logits=last.logits,
-            poses_2d=uv.view(B, V, Q, J, 2),
-            view_conf=weights.view(B, V, Q, J),
-        )
+        return points.view(B, R, J, 3), uv.view(B, V, R, J, 2), weights.view(B, V, R, J)

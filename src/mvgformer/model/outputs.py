@@ -29,6 +29,7 @@ class LayerOutput:
         view_conf: (B, V, Q, J) triangulation weights (softmax over the views).
         pair_poses_3d: (B, R, J, 3) training only: the outputs of the R assigned pairs.
         pair_poses_2d: (B, V, R, J, 2) training only.
+        pair_view_conf: (B, V, R, J) training only: the pairs' triangulation weights.
     """
 
     poses_3d: Tensor
@@ -39,6 +40,7 @@ class LayerOutput:
     view_conf: Optional[Tensor] = None
     pair_poses_3d: Optional[Tensor] = None
     pair_poses_2d: Optional[Tensor] = None
+    pair_view_conf: Optional[Tensor] = None
 
 
 @dataclass
