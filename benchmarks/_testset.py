@@ -3,17 +3,35 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any, Mapping, Optional
+from typing import Any, Dict, Mapping, Optional, Tuple
+
+import torch
 
 from mvgformer.data import AnyRigDataset, SyntheticMultiViewDataset
+from mvgformer.tasks.checkpoint import build_module, load_checkpoint
 from mvgformer.tasks.eval import training_input_size, training_space
 
 
 def add_rig_arguments(ap: argparse.ArgumentParser) -> None:
-    """``--rig``, ``--cameras`` and ``--final-step``: the rig a diagnosis runs on and the step's setting."""
+    """``--rig``, ``--cameras``, ``--final-step`` and ``--score-evidence``: the rig a diagnosis runs
+    on and the network's evaluation-time settings."""
     ap.add_argument("--rig", default="panoptic", help="panoptic | shelf | campus | anyrig | a calibration file")
     ap.add_argument("--cameras", default=None, help="an arrangement (default CMU0 on panoptic, else all cameras)")
     ap.add_argument("--final-step", default=None, help="none | peaks (default: the checkpoint's model.net.final_step)")
+    ap.add_argument("--score-evidence", default=None, help="none | height | height_seen (default: the checkpoint's)")
+
+
+def diagnosed_module(a: argparse.Namespace) -> Tuple[Dict[str, Any], Any]:
+    """The checkpoint ``a.ckpt`` and its module in evaluation mode, on one thread, with the
+    evaluation-time settings of :func:`add_rig_arguments` laid over its network."""
+    torch.set_num_threads(1)
+    ckpt = load_checkpoint(a.ckpt)
+    module = build_module(ckpt, ["CMU0"], where=a.ckpt).eval()
+    if a.final_step is not None:
+        module.net.final_step = a.final_step
+    if a.score_evidence is not None:
+        module.net.score_evidence = a.score_evidence
+    return ckpt, module
 
 
 def rig_frames(ckpt: Mapping[str, Any], a: argparse.Namespace) -> Any:

@@ -26,14 +26,12 @@ import argparse
 import numpy as np
 import torch
 
-from _testset import add_rig_arguments, rig_frames
+from _testset import add_rig_arguments, diagnosed_module, rig_frames
 from mvgformer.data.collate import collate_samples
 from mvgformer.data.contract import CAMERA_KEYS
 from mvgformer.geometry.network_views import project_to_views, triangulate_from_views
-from mvgformer.lit import MVGFormerModule
 from mvgformer.model import assign
 from mvgformer.model.queries import grid_anchors, noisy_gt_anchors
-from mvgformer.tasks.checkpoint import load_checkpoint
 
 
 def main() -> None:
@@ -44,13 +42,7 @@ def main() -> None:
     ap.add_argument("--gt-noise", type=float, default=0.0, help="start from GT + N(0, sigma) mm (0: the query grid)")
     add_rig_arguments(ap)
     a = ap.parse_args()
-    torch.set_num_threads(1)
-    ckpt = load_checkpoint(a.ckpt)
-    module = MVGFormerModule(**ckpt["hyper_parameters"])
-    module.load_state_dict(ckpt["state_dict"])
-    module.eval()
-    if a.final_step is not None:
-        module.net.final_step = a.final_step
+    ckpt, module = diagnosed_module(a)
     ds = rig_frames(ckpt, a)
     W, H = ds.input_size
     bb = module.net.backbone

@@ -22,12 +22,11 @@ from typing import Dict, List
 import numpy as np
 import torch
 
-from _testset import add_rig_arguments, rig_frames
+from _testset import add_rig_arguments, diagnosed_module, rig_frames
 from mvgformer.data.collate import collate_samples
 from mvgformer.data.contract import CAMERA_KEYS
 from mvgformer.geometry.network_views import project_to_views
 from mvgformer.model.peak_snap import snap_to_peaks
-from mvgformer.tasks.checkpoint import build_module, load_checkpoint
 
 
 def main() -> None:
@@ -37,12 +36,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=777, help="not 1000, the main job's test frames")
     add_rig_arguments(ap)
     a = ap.parse_args()
-    torch.set_num_threads(1)
-    ckpt = load_checkpoint(a.ckpt)
-    module = build_module(ckpt, ["CMU0"], where=a.ckpt).eval()
+    ckpt, module = diagnosed_module(a)
     net = module.net
-    if a.final_step is not None:
-        net.final_step = a.final_step
     ds = rig_frames(ckpt, a)
     W, H = ds.input_size
     size = torch.tensor([float(W), float(H)])

@@ -29,11 +29,10 @@ from typing import Dict, List
 import numpy as np
 import torch
 
-from _testset import add_rig_arguments, rig_frames
+from _testset import add_rig_arguments, diagnosed_module, rig_frames
 from mvgformer.data.collate import collate_samples
 from mvgformer.metrics import PoseAP
 from mvgformer.model.nms import nearby, postprocess
-from mvgformer.tasks.checkpoint import build_module, load_checkpoint
 
 
 def person_errors(poses: torch.Tensor, gt: torch.Tensor, vis: torch.Tensor) -> torch.Tensor:
@@ -59,9 +58,7 @@ def main() -> None:
     ap.add_argument("--nms-keep", default=None, help="top | medoid | mean (default: the checkpoint's)")
     add_rig_arguments(ap)
     a = ap.parse_args()
-    torch.set_num_threads(1)
-    ckpt = load_checkpoint(a.ckpt)
-    module = build_module(ckpt, ["CMU0"], where=a.ckpt).eval()
+    ckpt, module = diagnosed_module(a)
     net, post = module.net, dict(module.post_cfg)
     if a.filter_threshold is not None:
         net.filter_threshold = a.filter_threshold
@@ -71,8 +68,6 @@ def main() -> None:
         post["nms"] = False
     if a.nms_keep is not None:
         post["nms_keep"] = a.nms_keep
-    if a.final_step is not None:
-        net.final_step = a.final_step
     ds = rig_frames(ckpt, a)
     names = ["proposals"] + [f"layer {l + 1}, all queries" for l in range(net.eval_layers)]
     if net.final_step != "none":
@@ -100,7 +95,7 @@ def main() -> None:
             stages["active"] += nearest(person_errors(last.poses_3d[0][active], gt, vis), P)
             cand = active & (last.scores[0] > post["score_threshold"])
             stages["above threshold"] += nearest(person_errors(last.poses_3d[0][cand], gt, vis), P)
-            p, s, v, kept = postprocess(last.poses_3d, last.scores, last.active, **post)
+            p, s, v, kept = postprocess(last.poses_3d, last.scores, last.active, **post, rank_scores=last.rank_scores)
             e = person_errors(p[0][v[0]], gt, vis)  # (K, P)
             stages["detections"] += nearest(e, P)
             if e.shape[0]:  # detections nearer than 100 mm to a person that is nearer to another detection

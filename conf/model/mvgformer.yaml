@@ -37,6 +37,9 @@ net:
   final_step_radius: 4         # heatmap pixels searched around each projected joint
   final_step_sigma: 2.0        # heatmap pixels, the distance prior on the peaks
   final_step_iterations: 2     # project-snap-triangulate rounds
+  score_evidence: height_seen  # none (published) | height | height_seen: at evaluation NMS and the
+                               # ranking use the score times the heatmap evidence of the reported
+                               # pose (mvgformer.model.evidence); the threshold stays on the score
   embedding: person            # person | joint | human (appearance embedding of the queries)
   query_init: proposals        # grid (published) | refine | gt_noise | proposals (the learning-free
                                # pipeline's poses in the first num_proposals slots, the grid in the rest)

@@ -171,6 +171,7 @@ class MVGFormerModule(L.LightningModule):
             self.post_cfg["num_nearby_joints"],
             self.post_cfg["max_detections"],
             self.post_cfg["nms_keep"],
+            last.rank_scores,
         )
         return {"pred_poses": p, "pred_scores": s, "pred_valid": v, "pred_queries": q, "raw": out}
 

@@ -23,6 +23,7 @@ from ..geometry.network_views import VIEW_WEIGHTS
 from ..proposals import ProposalSettings, propose
 from .backbone import PoseResNet
 from .decoder import DecoderLayer, real_entries
+from .evidence import SCORE_EVIDENCE, pose_evidence
 from .heatmaps import heatmap_evidence
 from .losses import inverse_sigmoid
 from .outputs import LayerOutput, NetworkOutput
@@ -101,6 +102,9 @@ class MVGFormer(nn.Module):
             (``"product"``), ``final_step_iterations`` times
             (:func:`~mvgformer.model.peak_snap.peak_step`); its output is an extra layer.
             Learning-free: it changes no weight and no training step.
+        score_evidence: ``none``, ``height`` or ``height_seen``: at evaluation, the final
+            output's ``rank_scores`` (what NMS and the ranking use) are its scores times the
+            heatmap evidence of its poses (:func:`~mvgformer.model.evidence.pose_evidence`).
         space_center, space_size: default capture space (mm) when a batch has none.
         filter_threshold: between-layer filtering threshold at evaluation (the detections' own
             threshold is ``postprocess.score_threshold``).
@@ -157,6 +161,7 @@ class MVGFormer(nn.Module):
         final_step_radius: int = 4,
         final_step_sigma: float = 2.0,
         final_step_iterations: int = 2,
+        score_evidence: str = "none",
     ):
         super().__init__()
         if final_step not in FINAL_STEPS:
@@ -165,6 +170,9 @@ class MVGFormer(nn.Module):
         self.final_step, self.final_step_weights = final_step, final_step_weights
         self.final_step_radius, self.final_step_sigma = int(final_step_radius), float(final_step_sigma)
         self.final_step_iterations = int(final_step_iterations)
+        if score_evidence not in SCORE_EVIDENCE:
+            raise ValueError(f"score_evidence must be one of {SCORE_EVIDENCE}, got '{score_evidence}'")
+        self.score_evidence = score_evidence
         if eval_layers is not None and int(eval_layers) < num_layers:
             raise ValueError(f"eval_layers must be >= num_layers ({num_layers}) or null, got {eval_layers}")
         self.eval_layers = num_layers if eval_layers is None else int(eval_layers)
@@ -253,6 +261,7 @@ class MVGFormer(nn.Module):
         return (
             self.query_init == "proposals"
             or self.final_step != "none"
+            or self.score_evidence != "none"
             or (self.view_weights != "learned" and self.view_weights_from < self.N)
         )
 
@@ -450,6 +459,10 @@ class MVGFormer(nn.Module):
             )
         if self.final_step != "none" and pairs is None and not self.training:
             out.layers.append(self.peak_step(out.layers[-1], encoded.heatmaps, cams, (W, H)))
+        if self.score_evidence != "none" and pairs is None and not self.training:
+            last = out.layers[-1]
+            ev = pose_evidence(last.poses_3d, encoded.heatmaps, cams, (W, H), self.score_evidence)  # (B, Q)
+            last.rank_scores = last.scores * ev.to(last.scores.dtype)
         return out
 
     def peak_step(

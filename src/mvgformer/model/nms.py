@@ -19,7 +19,7 @@ groups are kept is the same for every rule.
 
 from __future__ import annotations
 
-from typing import List, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 import torch
 from torch import Tensor
@@ -117,12 +117,15 @@ def postprocess(
     num_nearby_joints: int = POSTPROCESS_DEFAULTS.num_nearby_joints,
     max_detections: int = POSTPROCESS_DEFAULTS.max_detections,
     nms_keep: str = POSTPROCESS_DEFAULTS.nms_keep,
+    rank_scores: Optional[Tensor] = None,
 ) -> Tuple[Tensor, Tensor, Tensor, Tensor]:
     """Threshold, NMS (each group reported as ``nms_keep`` says), and the top ``max_detections``
     per sample, sorted by score.
 
     Args:
         poses: (B, Q, J, 3); scores: (B, Q); active: (B, Q) bool.
+        rank_scores: (B, Q) the scores of NMS, the ranking and the detections, where they are
+            not ``scores`` (the threshold stays on ``scores``).
     Returns:
         pred_poses (B, K, J, 3), pred_scores (B, K), pred_valid (B, K) with K = max_detections,
         and pred_queries (B, K) int64: the query each detection comes from (-1 where invalid).
@@ -135,6 +138,7 @@ def postprocess(
     out_queries = torch.full((B, K), -1, dtype=torch.long, device=poses.device)
     finite = torch.isfinite(poses).all(-1).all(-1)
     candidates = active & (scores > score_threshold) & finite  # (B, Q)
+    scores = scores if rank_scores is None else rank_scores.to(scores.dtype)
     for b in range(B):  # per sample: the number of candidates differs
         idx = torch.nonzero(candidates[b]).flatten()  # (N,)
         det_poses, det_scores, det_queries = poses[b, idx], scores[b, idx], idx  # (N, J, 3), (N,), (N,)

@@ -30,6 +30,8 @@ class LayerOutput:
         pair_poses_3d: (B, R, J, 3) training only: the outputs of the R assigned pairs.
         pair_poses_2d: (B, V, R, J, 2) training only.
         pair_view_conf: (B, V, R, J) training only: the pairs' triangulation weights.
+        rank_scores: (B, Q) the scores NMS and the ranking use where they are not ``scores``
+            (``MVGFormer(score_evidence=...)``: the scores times the heatmap evidence).
     """
 
     poses_3d: Tensor
@@ -41,6 +43,7 @@ class LayerOutput:
     pair_poses_3d: Optional[Tensor] = None
     pair_poses_2d: Optional[Tensor] = None
     pair_view_conf: Optional[Tensor] = None
+    rank_scores: Optional[Tensor] = None
 
 
 @dataclass

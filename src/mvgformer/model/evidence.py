@@ -1,0 +1,64 @@
+"""The backbone's evidence of a reported pose, for ranking the detections.
+
+The classifier scores a query from its features; whether the images show a person where the
+reported pose projects is a second, learning-free opinion that holds on any rig. For each pose the
+joint heatmaps are read at its joints' projections:
+
+- ``height``: the mean over the joints of the mean over the views the joint projects into of its
+  heatmap's value there (a view it does not project into does not count);
+- ``height_seen``: ``height`` times the mean over the joints of the share of all views whose
+  heatmap there is at least :data:`~mvgformer.model.peak_snap.MIN_PEAK` (what the learning-free
+  last step counts as evidence): a pose that few views see is less certain.
+
+``MVGFormer(score_evidence=...)`` multiplies its output's scores by this evidence into the scores
+that NMS and the ranking use (``LayerOutput.rank_scores``); the detection threshold stays on the
+classifier's score.
+"""
+
+from __future__ import annotations
+
+from typing import Dict, Tuple
+
+import torch
+from torch import Tensor
+
+from ..geometry.network_views import project_to_views
+from .peak_snap import MIN_PEAK
+
+SCORE_EVIDENCE = ("none", "height", "height_seen")
+
+
+@torch.no_grad()
+def pose_evidence(
+    poses: Tensor, heatmaps: Tensor, cams: Dict[str, Tensor], net_size: Tuple[int, int], kind: str = "height"
+) -> Tensor:
+    """The heatmap evidence of each pose (module doc), in [0, 1].
+
+    Args:
+        poses: (B, Q, J, 3) world mm.
+        heatmaps: (B, V, J, H_h, W_h) the backbone's joint heatmaps (network input / H_h stride).
+        cams: camera tensors. net_size: (W_n, H_n) network-input pixels.
+        kind: ``height`` or ``height_seen``.
+    Returns:
+        (B, Q); 0 for a pose no view sees.
+    """
+    if kind not in SCORE_EVIDENCE[1:]:
+        raise ValueError(f"score evidence must be one of {list(SCORE_EVIDENCE[1:])}, got '{kind}'")
+    B, Q, J, _ = poses.shape
+    V, Hh, Wh = heatmaps.shape[1], heatmaps.shape[-2], heatmaps.shape[-1]
+    r, inside = project_to_views(poses.reshape(B, Q * J, 3).float(), cams, net_size)  # (B, V, L, 2), (B, V, L)
+    stride = net_size[0] / Wh
+    xy = (r * torch.tensor(net_size, dtype=r.dtype, device=r.device) + 0.5) / stride - 0.5  # heatmap px
+    col = xy[..., 0].round().long()  # (B, V, L) the nearest heatmap pixel
+    row = xy[..., 1].round().long()
+    on_map = (col >= 0) & (col < Wh) & (row >= 0) & (row < Hh)
+    joint = torch.arange(Q * J, device=poses.device) % J  # (L,) point r * J + j is joint j
+    flat = heatmaps.float().clamp(min=0).flatten(2)  # (B, V, J * H_h * W_h)
+    idx = joint * (Hh * Wh) + row.clamp(0, Hh - 1) * Wh + col.clamp(0, Wh - 1)  # (B, V, L)
+    value = flat.gather(2, idx) * (on_map & inside)  # (B, V, L)
+    seen_by = inside.sum(1)  # (B, L) views the joint projects into
+    height = (value.sum(1) / seen_by.clamp(min=1)).view(B, Q, J).mean(-1)  # (B, Q)
+    if kind == "height":
+        return height
+    seen = ((value >= MIN_PEAK).sum(1).float() / V).view(B, Q, J).mean(-1)  # (B, Q)
+    return height * seen
