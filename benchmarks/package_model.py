@@ -16,7 +16,8 @@ leaves the packaged pair as it was.
    every later ``ckpt=packaged`` run use it; recorded as ``evaluation_settings``);
 3. writes the metadata (``mvgformer_anyrig.json``): the run config, the commit the run trained
    at (recorded in its checkpoint by training; ``--commit`` only for a run that predates that),
-   the exact command, the frames (the run's, and those of the packaged checkpoint's step), the
+   the exact command, the frames (the run's, and those of the packaged checkpoint's step; for a
+   fine-tuned run, ``init_ckpt``, its source checkpoint's commit, step and frames too), the
    wall clock, the machine (CPU with its vector flags, ``benchmarks/machine.py``), the suite's
    frames per set as its own config ran them, the metrics per suite set and the checkpoint's
    sha256;
@@ -83,6 +84,26 @@ def wall_clock(run: Path, step: Optional[int] = None) -> dict:
     if at:
         out["checkpoint_frames"] = int(float(at[-1]["frames"]))
     return out
+
+
+def initialized_from(cfg: Mapping[str, Any]) -> dict:
+    """A fine-tuned run's source (``init_ckpt``): ``{"initialized_from": {checkpoint, commit,
+    step, frames}}`` from the source checkpoint and its run's learning curve (where they are
+    still on disk), or ``{}`` for a run trained from scratch. The source's frames come before
+    this run's own."""
+    init = cfg.get("init_ckpt")
+    if not init:
+        return {}
+    source = Path(str(init))
+    out: Dict[str, Any] = {"checkpoint": str(source)}
+    if source.is_file():
+        ckpt = load_checkpoint(source)
+        out["commit"] = (ckpt.get("mvgformer") or {}).get("commit")
+        out["step"] = ckpt.get("global_step")
+        frames = wall_clock(source.parent.parent, out["step"]).get("checkpoint_frames")
+        if frames is not None:
+            out["frames"] = frames
+    return {"initialized_from": out}
 
 
 def training_commit(ckpt: Mapping[str, Any], given: Optional[str], where: str) -> str:
@@ -254,6 +275,7 @@ def package(
             "frames": int(cfg["data"]["train"]["num_frames"]),
             "checkpoint_step": ckpt.get("global_step"),
             **wall_clock(run, ckpt.get("global_step")),
+            **initialized_from(cfg),
             "cpu": machine_line(),
             "torch": torch.__version__,
             "selected_by": f"{cfg.get('monitor')} ({cfg.get('monitor_mode')})",

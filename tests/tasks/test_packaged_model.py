@@ -223,6 +223,30 @@ def test_the_packaged_checkpoints_frames_come_from_its_own_validation_row(run_an
     assert meta["frames_seen"] == 4 * step + 8 and meta["fit_wall_s"] == 25.5
 
 
+def test_a_fine_tuned_runs_package_names_its_source_checkpoint_and_its_frames(run_and_suite, tmp_path):
+    """A run started from init_ckpt: the metadata names the source checkpoint with its commit,
+    step and the frames of its own run's curve row at that step (hand-written curve); a run from
+    scratch has no such entry."""
+    import shutil
+
+    run, _ = run_and_suite
+    pm = _package_model()
+    src = tmp_path / "source"
+    (src / "checkpoints").mkdir(parents=True)
+    shutil.copy(run / "checkpoints" / "best.ckpt", src / "checkpoints" / "best.ckpt")
+    source = torch.load(src / "checkpoints" / "best.ckpt", weights_only=True)
+    step = source["global_step"]
+    (src / "learning_curve.csv").write_text(f"frames,step,elapsed_s,val_s\n{3 * step},{step},9.0,1.0\n")
+    got = pm.initialized_from({"init_ckpt": str(src / "checkpoints" / "best.ckpt")})["initialized_from"]
+    assert got == {
+        "checkpoint": str(src / "checkpoints" / "best.ckpt"),
+        "commit": source["mvgformer"]["commit"],
+        "step": step,
+        "frames": 3 * step,
+    }
+    assert pm.initialized_from({"init_ckpt": None}) == {} and pm.initialized_from({}) == {}
+
+
 def test_a_failure_after_the_suite_replaces_nothing(run_and_suite, tmp_path):
     import shutil
 
