@@ -689,4 +689,5 @@ def test_align_true_predicts_in_the_calibrations_own_tilted_frame(footage, tmp_p
     # queries): 76.5 mm aligned against 76.4 mm z-up (1.001x); the model before it, seeded only
     # by the axis-aligned query grid, felt camera 0's unrecoverable yaw: 229 against 186 mm
     assert err_zup < 150.0
+    print(f"tilted frame: aligned {err_aligned:.1f} mm, z-up {err_zup:.1f} mm")
     assert err_aligned <= 1.1 * err_zup, (err_aligned, err_zup)
