@@ -3,7 +3,7 @@
 # the shipped file is today's default decoder from this recipe with data.train.num_frames=4800
 # trainer.val_check_interval=1200, at commit f20eaef, its best validation at 3600 frames, then
 # fine-tuned with init_ckpt=that data.train.num_frames=1200 model.optim.lr=5e-4 seed=5 at e6ba6d1,
-# shipped with final_step=peaks and score_evidence=height_seen; docs/results.md):
+# shipped with final_step=peaks, final_step_iterations=4 and score_evidence=height_seen; docs/results.md):
 # the CPU model on rig-randomized frames (conf/data/synthetic_anyrig.yaml: a random rig of 3-10
 # cameras and a random 3-12 m capture space per frame, no camera of a packaged rig), 100 queries
 # (the learning-free proposals in up to 16, the rest a 10 x 10 grid over each frame's space:
