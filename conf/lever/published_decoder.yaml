@@ -1,6 +1,7 @@
 # @package _global_
 # Lever of the decoder ablation (conf/sweep/decoder.yaml): the published decoder at the CPU sizes
-# (grid queries, learned view weights, no last step): the main job's recipe before 2026-12-20
+# (grid queries, learned view weights, no last step, ranked by the score alone): the main job's
+# recipe before 2026-12-20
 model:
   net:
     query_init: grid
@@ -9,3 +10,4 @@ model:
     proposal_jitter: 0.0
     view_weights: learned
     final_step: none
+    score_evidence: none

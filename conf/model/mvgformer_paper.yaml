@@ -20,12 +20,14 @@ net:
   dropout: 0.1
   feature_levels: [0, 1, 2]
   offset_scale: 1.0
-  query_init: grid             # the published decoder: grid queries, learned view weights, no final step
+  query_init: grid             # the published decoder: grid queries, learned view weights, no final
+                               # step, detections ranked by the classifier's score alone
   num_proposals: 0
   proposal_copies: 1
   proposal_jitter: 0.0
   view_weights: learned
   final_step: none
+  score_evidence: none
 
 assignment:
   k: 5

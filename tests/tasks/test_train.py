@@ -215,7 +215,7 @@ def test_a_rig_randomized_run_trains_and_validates_with_varying_views(tmp_path):
     ].endswith("AnyRigDataset")
 
 
-@pytest.mark.parametrize("lever", ["ref", "heat_gated"])
+@pytest.mark.parametrize("lever", ["ref", "heat_gated", "quality_step"])
 def test_a_rig_randomized_run_trains_and_validates_with_each_decoder_lever(tmp_path, lever):
     """The decoder ablation's levers (conf/lever/) through real training on random rigs of 2-4 views."""
     from mvgformer.tasks.train import train
@@ -226,5 +226,7 @@ def test_a_rig_randomized_run_trains_and_validates_with_each_decoder_lever(tmp_p
     assert np.isfinite(metrics["train/loss"])
     assert "best/val/anyrig/mpjpe" in metrics and 0.0 <= metrics["test/anyrig/recall500"] <= 1.0
     net = run_config(load_checkpoint(tmp_path / "run" / "checkpoints" / "best.ckpt"))["model"]["net"]
-    assert net["view_weights"] == ("product" if lever == "ref" else "gated")  # ref: the default decoder
+    assert net["view_weights"] == ("gated" if lever == "heat_gated" else "product")  # ref: the default decoder
     assert net["query_init"] == "proposals" and net["final_step"] == "peaks"
+    loss = run_config(load_checkpoint(tmp_path / "run" / "checkpoints" / "best.ckpt"))["model"]["loss"]
+    assert loss["quality_from"] == ("step" if lever == "quality_step" else "layer")
