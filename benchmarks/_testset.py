@@ -34,6 +34,13 @@ def diagnosed_module(a: argparse.Namespace) -> Tuple[Dict[str, Any], Any]:
     return ckpt, module
 
 
+def person_errors(poses: torch.Tensor, gt: torch.Tensor, vis: torch.Tensor) -> torch.Tensor:
+    """(N, P) MPJPE (mm, annotated joints) of each of N poses (N, J, 3) to each true person (P, J, 3)."""
+    d = (poses[:, None] - gt[None]).norm(dim=-1)  # (N, P, J)
+    w = vis[None].float()  # (1, P, J)
+    return (d * w).sum(-1) / w.sum(-1).clamp(min=1)
+
+
 def rig_frames(ckpt: Mapping[str, Any], a: argparse.Namespace) -> Any:
     """:func:`in_domain_frames` of ``a.frames`` / ``a.seed`` on the rig of :func:`add_rig_arguments`."""
     return in_domain_frames(ckpt, a.frames, a.seed, a.rig, a.cameras or ("CMU0" if a.rig == "panoptic" else None))

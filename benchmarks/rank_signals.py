@@ -20,7 +20,7 @@ from typing import Callable, Dict
 
 import torch
 
-from _testset import add_rig_arguments, diagnosed_module, rig_frames
+from _testset import add_rig_arguments, diagnosed_module, person_errors, rig_frames
 from mvgformer.data.collate import collate_samples
 from mvgformer.data.contract import CAMERA_KEYS
 from mvgformer.metrics import PoseAP
@@ -69,9 +69,7 @@ def main() -> None:
                 metrics[f"{name}, thresholded"].update(p2, ps2, v2, *truth, frame_ids=b["frame_index"])
                 if name == "score":  # the oracle re-ranks these detections by their true error
                     P = int(b["person_valid"][0].sum())
-                    gt, vis = b["poses_3d"][0, :P], b["joints_vis"][0, :P].float()
-                    d = (p[0][:, None] - gt[None]).norm(dim=-1)  # (K, P, J)
-                    e = (d * vis[None]).sum(-1) / vis.sum(-1).clamp(min=1)  # (K, P)
+                    e = person_errors(p[0], b["poses_3d"][0, :P], b["joints_vis"][0, :P])  # (K, P)
                     oracle = -(e.min(1).values if P else torch.zeros(e.shape[0]))
                     metrics["oracle"].update(p, oracle[None], v, *truth, frame_ids=b["frame_index"])
     print(f"{a.ckpt}: {a.frames} frames (seed {a.seed}, {a.rig} {a.cameras or ''}), final step {net.final_step}\n")

@@ -29,17 +29,10 @@ from typing import Dict, List
 import numpy as np
 import torch
 
-from _testset import add_rig_arguments, diagnosed_module, rig_frames
+from _testset import add_rig_arguments, diagnosed_module, person_errors, rig_frames
 from mvgformer.data.collate import collate_samples
 from mvgformer.metrics import PoseAP
 from mvgformer.model.nms import nearby, postprocess
-
-
-def person_errors(poses: torch.Tensor, gt: torch.Tensor, vis: torch.Tensor) -> torch.Tensor:
-    """(N, P) MPJPE (mm, annotated joints) of each of N poses (N, J, 3) to each true person (P, J, 3)."""
-    d = (poses[:, None] - gt[None]).norm(dim=-1)  # (N, P, J)
-    w = vis[None].float()  # (1, P, J)
-    return (d * w).sum(-1) / w.sum(-1).clamp(min=1)
 
 
 def nearest(errors: torch.Tensor, num_persons: int) -> List[float]:

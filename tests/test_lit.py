@@ -51,6 +51,24 @@ def _trainer(**kw):
     )
 
 
+def _quality_loss_numpy(pair_poses, out, logits, gt, num, tau=150.0):
+    """The quality focal loss re-derived in numpy: targets exp(-e / tau), e the MPJPE of each real
+    pair's pose (pair_poses (R, J, 3)) to its person in gt (P, J, 3), a query taking its best pair;
+    logits (Q, 2); alpha 0.25, beta 2; normalised by ``num`` persons."""
+    import math
+
+    targets = np.zeros(logits.shape[0])
+    for r in range(out.pair_query.shape[1]):
+        if bool(out.pair_mask[0, r]):
+            e = np.linalg.norm(pair_poses[r] - gt[int(out.pair_person[0, r])], axis=-1).mean()
+            qi = int(out.pair_query[0, r])
+            targets[qi] = max(targets[qi], math.exp(-e / tau))
+    p = 1 / (1 + np.exp(-logits))
+    t = np.stack([np.zeros_like(targets), targets], 1)
+    bce = -(t * np.log(p) + (1 - t) * np.log(1 - p))
+    return float((bce * np.abs(t - p) ** 2 * np.where(t > 0, 0.25, 0.75)).sum() / num)
+
+
 def test_hyperparameters_are_plain_and_rebuild_the_model():
     m = MVGFormerModule(NET, eval_sets=["CMU0"])
     hp = dict(m.hparams)
@@ -247,7 +265,6 @@ def test_quality_targets_change_only_the_last_layers_classification_term():
     """Same weights, same frame: binary and quality targets give the same 3D / 2D terms and the
     same classification terms in every layer but the last, whose quality term is the quality
     focal loss on the targets exp(-e / tau) re-derived here from the pairs' output errors."""
-    import math
 
     torch.manual_seed(0)
     batch = collate_samples([_frames(1, size=(128, 64))[0]])
@@ -278,25 +295,14 @@ def test_quality_targets_change_only_the_last_layers_classification_term():
         out = quality.net(batch, pairs, anchors=anchors)
     last = out.layers[-1]
     gt = batch["poses_3d"][0].numpy()
-    targets = np.zeros(last.logits.shape[1])
-    for r in range(out.pair_query.shape[1]):
-        if bool(out.pair_mask[0, r]):
-            e = np.linalg.norm(last.pair_poses_3d[0, r].numpy() - gt[int(out.pair_person[0, r])], axis=-1).mean()
-            qi = int(out.pair_query[0, r])
-            targets[qi] = max(targets[qi], math.exp(-e / 150.0))
-    logits = last.logits[0].numpy()  # (Q, 2)
-    p = 1 / (1 + np.exp(-logits))
-    t = np.stack([np.zeros_like(targets), targets], 1)
-    bce = -(t * np.log(p) + (1 - t) * np.log(1 - p))
-    qfl = bce * np.abs(t - p) ** 2 * np.where(t > 0, 0.25, 0.75)
     num = float(batch["person_valid"].sum())
-    assert q["train/loss_ce"] == pytest.approx(qfl.sum() / num, rel=1e-4)
+    want = _quality_loss_numpy(last.pair_poses_3d[0].numpy(), out, last.logits[0].numpy(), gt, num)
+    assert q["train/loss_ce"] == pytest.approx(want, rel=1e-4)
 
 
 def test_quality_targets_in_every_layer_match_a_re_derivation_per_layer():
     """quality_layers=all: each layer's logged classification term is the quality focal loss on
     exp(-e / tau) of that layer's own pair errors, re-derived here in numpy from the outputs."""
-    import math
 
     from mvgformer.model import assign
 
@@ -318,17 +324,8 @@ def test_quality_targets_in_every_layer_match_a_re_derivation_per_layer():
     num = float(batch["person_valid"].sum())
     assert len(out.layers) >= 2
     for i, layer in enumerate(out.layers):
-        targets = np.zeros(layer.logits.shape[1])
-        for r in range(out.pair_query.shape[1]):
-            if bool(out.pair_mask[0, r]):
-                e = np.linalg.norm(layer.pair_poses_3d[0, r].numpy() - gt[int(out.pair_person[0, r])], axis=-1).mean()
-                qi = int(out.pair_query[0, r])
-                targets[qi] = max(targets[qi], math.exp(-e / 150.0))
-        p = 1 / (1 + np.exp(-layer.logits[0].numpy()))
-        t = np.stack([np.zeros_like(targets), targets], 1)
-        bce = -(t * np.log(p) + (1 - t) * np.log(1 - p))
-        qfl = bce * np.abs(t - p) ** 2 * np.where(t > 0, 0.25, 0.75)
-        assert logged[f"train/loss_ce_layer{i}"] == pytest.approx(qfl.sum() / num, rel=1e-4), i
+        want = _quality_loss_numpy(layer.pair_poses_3d[0].numpy(), out, layer.logits[0].numpy(), gt, num)
+        assert logged[f"train/loss_ce_layer{i}"] == pytest.approx(want, rel=1e-4), i
 
 
 def test_a_bad_quality_layers_value_names_its_group():
@@ -343,7 +340,6 @@ def test_quality_from_step_judges_the_last_layer_by_the_step_poses():
     exp(-e / tau) of the errors of the poses the last step makes of the pairs' outputs (re-derived
     in numpy from the forward and an independent run of the step), not of the outputs' own errors;
     the backbone's heatmaps are the ground truth's Gaussians, so the step moves the joints."""
-    import math
 
     from mvgformer.data.contract import CAMERA_KEYS
     from mvgformer.model import assign, gaussian_heatmaps
@@ -399,18 +395,9 @@ def test_quality_from_step_judges_the_last_layer_by_the_step_poses():
     gt = batch["poses_3d"][0].numpy()
     moved = np.linalg.norm(stepped - last.pair_poses_3d[0].numpy(), axis=-1).mean()
     assert moved > 1.0  # the step moved the pairs' joints (mm)
-    targets = np.zeros(last.logits.shape[1])
-    for r in range(R):
-        if bool(out.pair_mask[0, r]):
-            e = np.linalg.norm(stepped[r] - gt[int(out.pair_person[0, r])], axis=-1).mean()
-            qi = int(out.pair_query[0, r])
-            targets[qi] = max(targets[qi], math.exp(-e / 150.0))
-    p = 1 / (1 + np.exp(-last.logits[0].numpy()))
-    t = np.stack([np.zeros_like(targets), targets], 1)
-    bce = -(t * np.log(p) + (1 - t) * np.log(1 - p))
-    qfl = bce * np.abs(t - p) ** 2 * np.where(t > 0, 0.25, 0.75)
     num = float(batch["person_valid"].sum())
-    assert logged["step"]["train/loss_ce"] == pytest.approx(qfl.sum() / num, rel=1e-4)
+    want = _quality_loss_numpy(stepped, out, last.logits[0].numpy(), gt, num)
+    assert logged["step"]["train/loss_ce"] == pytest.approx(want, rel=1e-4)
     assert logged["layer"]["train/loss_ce"] != pytest.approx(logged["step"]["train/loss_ce"], rel=1e-3)
     assert logged["step"]["train/loss_3d"] == pytest.approx(logged["layer"]["train/loss_3d"])
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from mvgformer.data.contract import CAMERA_KEYS
 from mvgformer.model.evidence import pose_evidence
 from mvgformer.model.nms import postprocess
 
@@ -95,7 +96,7 @@ def test_the_network_ranks_by_its_scores_times_the_evidence_at_evaluation_only()
     torch.testing.assert_close(b.poses_3d, a.poses_3d)
     torch.testing.assert_close(b.scores, a.scores)
     H, W = batch["images"].shape[-2:]
-    cams = {k: batch[k] for k in ("K", "R", "t", "dist", "image_size", "affine")}
+    cams = {k: batch[k] for k in CAMERA_KEYS}
     ev = pose_evidence(a.poses_3d, hm, cams, (W, H), "height_seen")
     torch.testing.assert_close(b.rank_scores, a.scores * ev)
     with pytest.raises(ValueError, match="score_evidence"):

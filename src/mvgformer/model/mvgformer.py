@@ -502,7 +502,7 @@ class MVGFormer(nn.Module):
         """
         if self.final_step == "none":
             raise ValueError("the last step's pair poses need model.net.final_step other than 'none'")
-        points, _, _ = self._step(layer.pair_poses_3d.detach(), layer.pair_view_conf.detach(), heatmaps, cams, net_size)
+        points, _, _ = self._step(layer.pair_poses_3d, layer.pair_view_conf, heatmaps, cams, net_size)
         return points.to(layer.pair_poses_3d.dtype)
 
     def _step(
