@@ -122,8 +122,14 @@ def sample_anyrig(
     origin_range: float = 5000.0,
     name: str = "anyrig",
     exclude: Optional[Sequence[Camera]] = None,
+    distance_range: Tuple[float, float] = (1.05, 1.9),
+    fov_range: Tuple[float, float] = (0.9, 1.4),
 ) -> Tuple[Rig, Tuple[float, float, float, float]]:
     """A random rig of ``num_views`` cameras around a random capture space.
+
+    Each camera stands ``distance_range`` half-diagonals of the space away horizontally and
+    its horizontal field of view is ``fov_range`` times the angle the space's half-diagonal
+    subtends from it (clipped to 35-100 deg): these two set how large the people appear.
 
     A camera that duplicates one of ``exclude`` (default: the packaged rigs' cameras,
     :func:`packaged_twin`) is drawn again, from the same ``rng``.
@@ -143,14 +149,14 @@ def sample_anyrig(
         step = k / num_views if full else k / max(1, num_views - 1)
         for _ in range(MAX_REDRAWS):
             azimuth = yaw + arc * step + rng.uniform(-0.25, 0.25) * arc / num_views
-            distance = half_diag * rng.uniform(1.05, 1.9)
+            distance = half_diag * rng.uniform(*distance_range)
             height = rng.uniform(300.0, 4500.0)
             centre = np.array([cx + distance * math.cos(azimuth), cy + distance * math.sin(azimuth), height])
             target = np.array(
                 [cx + rng.uniform(-0.15, 0.15) * sx, cy + rng.uniform(-0.15, 0.15) * sy, rng.uniform(600.0, 1300.0)]
             )
             reach = math.degrees(2.0 * math.atan(half_diag / float(np.linalg.norm(target - centre))))
-            fov = float(np.clip(reach * rng.uniform(0.9, 1.4), 35.0, 100.0))
+            fov = float(np.clip(reach * rng.uniform(*fov_range), 35.0, 100.0))
             camera = random_camera(rng, f"{name}_{k}", centre, target, fov)
             if packaged_twin(camera, exclude) is None:
                 break
@@ -171,6 +177,9 @@ class AnyRigDataset(Dataset):
         views_range: (min, max) cameras per sample, inclusive.
         space_range: (min, max) side of the capture space's floor rectangle, mm.
         origin_range: the space centre lies within +-origin_range (x and y) of the origin, mm.
+        distance_range: (min, max) horizontal camera distance, in half-diagonals of the space.
+        fov_range: (min, max) field of view, in multiples of the angle the space's
+            half-diagonal subtends (:func:`sample_anyrig`).
         rooms: distinct room textures (room seeds, :func:`room_seed`) the frames draw from
             (1 to 2^32).
         input_size: network input (width, height). scene, render: as for
@@ -185,6 +194,8 @@ class AnyRigDataset(Dataset):
         views_range: Sequence[int] = (3, 10),
         space_range: Sequence[float] = (3000.0, 12000.0),
         origin_range: float = 5000.0,
+        distance_range: Sequence[float] = (1.05, 1.9),
+        fov_range: Sequence[float] = (0.9, 1.4),
         rooms: int = 48,
         input_size: Tuple[int, int] = (320, 192),
         scene: Optional[Union[SceneConfig, Mapping]] = None,
@@ -199,6 +210,8 @@ class AnyRigDataset(Dataset):
         self.views_range = (lo, hi)
         self.space_range = _pair(space_range, "space_range", 1000.0)
         self.origin_range = float(origin_range)
+        self.distance_range = _pair(distance_range, "distance_range", 0.05)
+        self.fov_range = _pair(fov_range, "fov_range", 0.05)
         self.num_frames, self.seed = int(num_frames), int(seed)
         if not 0 <= self.seed < MAX_SEED:
             raise ValueError(f"any-rig dataset: seed must be 0 <= seed < 2^29 (room seeds), got {seed}")
@@ -236,7 +249,13 @@ class AnyRigDataset(Dataset):
         index = check_frame_index(index, self.num_frames)
         rng = np.random.default_rng([self.seed, ANYRIG_STREAM, index])
         rig, area = sample_anyrig(
-            rng, self.num_views(index), self.space_range, self.origin_range, f"anyrig{self.seed}_{index}"
+            rng,
+            self.num_views(index),
+            self.space_range,
+            self.origin_range,
+            f"anyrig{self.seed}_{index}",
+            distance_range=self.distance_range,
+            fov_range=self.fov_range,
         )
         return SyntheticMultiViewDataset(
             rig=rig,
