@@ -27,6 +27,8 @@ train:
   views_range: [3, 10]
   space_range: [3000.0, 12000.0]
   origin_range: 5000.0
+  distance_range: [1.05, 1.9]   # cameras' horizontal distance, half-diagonals of the space
+  fov_range: [0.9, 1.4]         # field of view, multiples of the angle the space's half-diagonal subtends
   scene: {max_people: 5}
 
 eval_sets:
@@ -37,6 +39,8 @@ eval_sets:
     views_range: [3, 10]
     space_range: [3000.0, 12000.0]
     origin_range: 5000.0
+    distance_range: [1.05, 1.9]
+    fov_range: [0.9, 1.4]
     scene: {max_people: 5}
 
 val_sets:                   # validation (model selection): random rigs of a third seed

@@ -138,6 +138,60 @@ def test_spaces_are_3_to_12_m_and_people_stand_inside(dataset, frames):
         assert len(roots) >= 1 and bool(((roots >= lo) & (roots <= hi)).all())
 
 
+def _fov_deg(cam):
+    """Horizontal field of view from the intrinsics, 2 atan(W / 2 fx), degrees."""
+    return math.degrees(2.0 * math.atan(0.5 * cam.image_size[0] / cam.K[0, 0]))
+
+
+def test_distance_range_places_the_cameras_that_many_half_diagonals_away():
+    ds = AnyRigDataset(num_frames=50, seed=3, distance_range=(1.5, 1.5))
+    for i in range(10):
+        frame = ds.frame(i)
+        centre, size = np.asarray(frame.space.center), np.asarray(frame.space.size)
+        half_diag = 0.5 * math.hypot(size[0], size[1])
+        for cam in frame.cameras:
+            position = -cam.R.T @ cam.t  # camera centre, numpy from R and t
+            assert math.hypot(*(position[:2] - centre[:2])) == pytest.approx(1.5 * half_diag, rel=1e-6)
+
+
+def test_fov_range_scales_the_field_of_view_of_the_same_cameras():
+    # the same draws (seed, index) with fov_range (0.5, 0.5) and (1, 1): the cameras stand at the
+    # same places looking at the same targets, so an unclipped field of view halves
+    narrow, wide = (AnyRigDataset(num_frames=50, seed=3, fov_range=(f, f)) for f in (0.5, 1.0))
+    ratios = []
+    for i in range(10):
+        for a, b in zip(narrow.frame(i).cameras, wide.frame(i).cameras):
+            np.testing.assert_allclose(a.position, b.position, atol=1e-6)
+            fa, fb = _fov_deg(a), _fov_deg(b)
+            assert 35.0 - 1e-6 <= fa <= fb <= 100.0 + 1e-6
+            if 35.0 + 1e-3 < fa and fb < 100.0 - 1e-3:
+                ratios.append(fa / fb)
+    assert len(ratios) > 20 and np.allclose(ratios, 0.5, rtol=1e-6)
+
+
+def test_closer_tighter_framing_shows_people_larger():
+    # a 1.7 m segment at the people area's centre, projected with OpenCV: the default any-rig
+    # framing against the real-rig framing (conf/data/synthetic_anyrig.yaml's comment)
+    def heights(ds):
+        out = []
+        for i in range(20):
+            frame = ds.frame(i)
+            x, y = np.asarray(frame.space.center)[:2]
+            for cam in frame.cameras:
+                uv, depth = _project(cam, np.array([[x, y, 0.0], [x, y, 1700.0]]))
+                scale = min(320.0 / cam.image_size[0], 192.0 / cam.image_size[1])
+                if (depth > 0).all():
+                    out.append(np.linalg.norm(uv[0] - uv[1]) * scale)
+        return np.median(out)
+
+    default = heights(AnyRigDataset(num_frames=50, seed=3))
+    framed = heights(
+        AnyRigDataset(num_frames=50, seed=3, space_range=(3000, 6000), distance_range=(1.0, 1.9), fov_range=(0.5, 1.0))
+    )
+    print(f"median person height, network px: default framing {default:.0f}, real-rig framing {framed:.0f}")
+    assert framed > 1.8 * default, (default, framed)
+
+
 def test_views_per_sample_lie_in_range_and_vary(dataset):
     counts = [dataset.num_views(i) for i in range(200)]
     assert min(counts) >= 3 and max(counts) <= 10
@@ -282,6 +336,10 @@ def test_bad_options_name_the_field():
         AnyRigDataset(views_range=(0, 4))
     with pytest.raises(ValueError, match="space_range"):
         AnyRigDataset(space_range=(5000, 3000))
+    with pytest.raises(ValueError, match="distance_range"):
+        AnyRigDataset(distance_range=(1.5, 1.0))
+    with pytest.raises(ValueError, match="fov_range"):
+        AnyRigDataset(fov_range=(0.0, 1.0))
     with pytest.raises(ValueError, match="scene.area"):
         AnyRigDataset(scene={"area": [0, 1, 0, 1]})
     with pytest.raises(ValueError, match="unknown option"):
