@@ -230,3 +230,22 @@ def test_eval_time_network_settings_change_the_results_and_bad_ones_are_named(tr
     assert stepped["test/CMU0/recall500"] > 0
     with pytest.raises(Exception, match="final_step_weights must be one of"):
         _eval(tmp_path / "c", ckpt, "final_step=peaks", "+net_overrides.final_step_weights=mean")
+
+
+def test_the_tables_label_rendered_and_random_rig_sets_synthetic_and_readers_real():
+    # the "data" column of every results table: the any-rig sets were labelled "real" before
+    from mvgformer.tasks.eval import results_rows
+
+    specs = {
+        "CMU0": {"_target_": "mvgformer.data.SyntheticMultiViewDataset"},
+        "anyrig_val": {"_target_": "mvgformer.data.AnyRigDataset", "seed": 2},
+        "panoptic": {"_target_": "mvgformer.data.PanopticDataset", "root": "/data/panoptic"},
+        "shelf": {"_target_": "mvgformer.data.ShelfCampusDataset"},
+    }
+    _, rows = results_rows({}, list(specs), ["ap100"], specs)
+    assert {r[0]: r[1] for r in rows} == {
+        "CMU0": "synthetic",
+        "anyrig_val": "synthetic",
+        "panoptic": "real",
+        "shelf": "real",
+    }

@@ -169,7 +169,19 @@ def warn_if_tilted(spec: Mapping[str, Any]) -> Optional[str]:
 
 
 def is_real(spec: Mapping[str, Any]) -> bool:
-    return "Synthetic" not in str(spec.get("_target_", ""))
+    """Whether a dataset config reads recorded data: its ``_target_`` is not one of the synthetic
+    datasets (the rendered :class:`~mvgformer.data.SyntheticMultiViewDataset` and the
+    rig-randomized :class:`~mvgformer.data.AnyRigDataset`, or a subclass)."""
+    from hydra.utils import get_class
+
+    from ..data import AnyRigDataset, SyntheticMultiViewDataset
+
+    target = str(spec.get("_target_", ""))
+    try:
+        cls = get_class(target)
+    except Exception:  # an unresolvable target: judged by its name
+        return "Synthetic" not in target and "AnyRig" not in target
+    return not (isinstance(cls, type) and issubclass(cls, (SyntheticMultiViewDataset, AnyRigDataset)))
 
 
 def _num_views(spec: Mapping[str, Any]) -> Optional[int]:
