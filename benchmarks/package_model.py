@@ -86,11 +86,16 @@ def wall_clock(run: Path, step: Optional[int] = None) -> dict:
     return out
 
 
-def initialized_from(cfg: Mapping[str, Any]) -> dict:
+MAX_LINEAGE = 8  # fine-tunes of fine-tunes followed back this far
+
+
+def initialized_from(cfg: Mapping[str, Any], depth: int = 0) -> dict:
     """A fine-tuned run's source (``init_ckpt``): ``{"initialized_from": {checkpoint, commit,
-    step, frames}}`` from the source checkpoint and its run's learning curve (where they are
-    still on disk), or ``{}`` for a run trained from scratch. The source's frames come before
-    this run's own."""
+    step, frames, command}}`` from the source checkpoint, its run's learning curve and its run's
+    Hydra record (where they are still on disk), or ``{}`` for a run trained from scratch. The
+    source's frames come before this run's own. A source that was itself fine-tuned carries its
+    own ``initialized_from`` (the config stored in its checkpoint), back to a run from scratch
+    or :data:`MAX_LINEAGE` levels."""
     init = cfg.get("init_ckpt")
     if not init:
         return {}
@@ -103,6 +108,12 @@ def initialized_from(cfg: Mapping[str, Any]) -> dict:
         frames = wall_clock(source.parent.parent, out["step"]).get("checkpoint_frames")
         if frames is not None:
             out["frames"] = frames
+        try:
+            out["command"] = run_command(source.parent.parent)
+        except PackagingError:  # the source's run folder has no Hydra record any more
+            pass
+        if depth + 1 < MAX_LINEAGE:
+            out.update(initialized_from(run_config(ckpt), depth + 1))
     return {"initialized_from": out}
 
 

@@ -1,6 +1,6 @@
 # Random rigs of the rig-randomized data's validation seed (conf/data/synthetic_anyrig.yaml's
-# val_sets: seed 2, 3-10 cameras, 3-12 m rooms): where evaluation-time settings (final_step,
-# eval_layers, postprocess) are chosen, so that the generalization suite's sets stay unseen.
+# val_sets: seed 2, 3-10 cameras, 3-6 m rooms framed like the packaged rigs): where
+# evaluation-time settings (final_step, eval_layers, postprocess) are chosen, so that the generalization suite's sets stay unseen.
 #
 #   mvgformer-eval ckpt=... suite=anyrig_val final_step=peaks
 name: anyrig_val
@@ -10,8 +10,10 @@ sets:
     num_frames: ${sources.frames}
     seed: 2
     views_range: [3, 10]
-    space_range: [3000.0, 12000.0]
+    space_range: [3000.0, 6000.0]
     origin_range: 5000.0
+    distance_range: [1.0, 1.9]
+    fov_range: [0.5, 1.0]
     scene: {max_people: 5}
 tables:
   - title: Random rigs, validation seed

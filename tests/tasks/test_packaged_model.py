@@ -247,6 +247,48 @@ def test_a_fine_tuned_runs_package_names_its_source_checkpoint_and_its_frames(ru
     assert pm.initialized_from({"init_ckpt": None}) == {} and pm.initialized_from({}) == {}
 
 
+def test_a_fine_tune_of_a_fine_tune_records_the_whole_lineage(run_and_suite, tmp_path):
+    """The packaged model of 2026-12-20 (fourth session) is a fine-tune of a fine-tune: the
+    metadata follows init_ckpt back through each source checkpoint's stored config to the run
+    from scratch, with each source's command from its run's Hydra record (hand-built chain)."""
+    import shutil
+
+    import yaml
+
+    run, _ = run_and_suite
+    pm = _package_model()
+    first, second = tmp_path / "scratch_run", tmp_path / "finetune_run"
+    (first / "checkpoints").mkdir(parents=True)
+    shutil.copy(run / "checkpoints" / "best.ckpt", first / "checkpoints" / "best.ckpt")
+    ckpt = torch.load(first / "checkpoints" / "best.ckpt", weights_only=True)
+    step = ckpt["global_step"]
+    (first / "learning_curve.csv").write_text(f"frames,step,elapsed_s,val_s\n{5 * step},{step},9.0,1.0\n")
+    assert not ckpt["mvgformer"]["run_config"].get("init_ckpt")  # the fixture trained from scratch
+    ckpt["mvgformer"]["run_config"]["init_ckpt"] = str(first / "checkpoints" / "best.ckpt")
+    ckpt["mvgformer"]["commit"] = "c0ffee"
+    (second / "checkpoints").mkdir(parents=True)
+    torch.save(ckpt, second / "checkpoints" / "best.ckpt")
+    (second / "learning_curve.csv").write_text(f"frames,step,elapsed_s,val_s\n{7 * step},{step},9.0,1.0\n")
+    (second / ".hydra").mkdir()
+    (second / ".hydra" / "overrides.yaml").write_text(
+        yaml.safe_dump([f"init_ckpt={first}/checkpoints/best.ckpt", "seed=6", "hydra.run.dir=x"])
+    )
+    got = pm.initialized_from({"init_ckpt": str(second / "checkpoints" / "best.ckpt")})["initialized_from"]
+    assert got == {
+        "checkpoint": str(second / "checkpoints" / "best.ckpt"),
+        "commit": "c0ffee",
+        "step": step,
+        "frames": 7 * step,
+        "command": f"mvgformer-train init_ckpt={first}/checkpoints/best.ckpt seed=6",
+        "initialized_from": {
+            "checkpoint": str(first / "checkpoints" / "best.ckpt"),
+            "commit": torch.load(run / "checkpoints" / "best.ckpt", weights_only=True)["mvgformer"]["commit"],
+            "step": step,
+            "frames": 5 * step,
+        },
+    }
+
+
 def test_a_failure_after_the_suite_replaces_nothing(run_and_suite, tmp_path):
     import shutil
 
