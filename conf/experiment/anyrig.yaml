@@ -1,13 +1,17 @@
 # @package _global_
 # The recipe of the packaged any-rig MVGFormer (src/mvgformer/resources/models/, `ckpt=packaged`;
-# the shipped file is today's default decoder from this recipe with data.train.num_frames=4800
-# trainer.val_check_interval=1200, at commit f20eaef, its best validation at 3600 frames, then
-# fine-tuned with init_ckpt=that data.train.num_frames=1200 model.optim.lr=5e-4 seed=5 at e6ba6d1,
-# shipped with final_step=peaks, final_step_iterations=4 and score_evidence=height_seen; docs/results.md):
-# the CPU model on rig-randomized frames (conf/data/synthetic_anyrig.yaml: a random rig of 3-10
-# cameras and a random 3-12 m capture space per frame, no camera of a packaged rig), 100 queries
+# the shipped file has a lineage of three runs, all recorded in its metadata's initialized_from,
+# docs/results.md): today's default decoder from this recipe with data.train.num_frames=4800
+# trainer.val_check_interval=1200 at f20eaef on the framing of that time (3-12 m spaces: people
+# ~37 px tall), its best validation at 3600 frames; fine-tuned with init_ckpt=that
+# data.train.num_frames=1200 model.optim.lr=5e-4 seed=5 at e6ba6d1; fine-tuned again with
+# data.train.num_frames=2400 trainer.val_check_interval=600 model.optim.lr=1e-3 seed=6 at
+# 047a031 on today's framing (3-6 m spaces framed like the packaged rigs); shipped with
+# final_step=peaks, final_step_iterations=4 and score_evidence=height_seen.
+# The CPU model on rig-randomized frames (conf/data/synthetic_anyrig.yaml: a random rig of 3-10
+# cameras and a random 3-6 m capture space per frame, no camera of a packaged rig), 100 queries
 # (the learning-free proposals in up to 16, the rest a 10 x 10 grid over each frame's space:
-# 0.4-1.3 m apart), one process with a rendering
+# 0.3-0.6 m apart), one process with a rendering
 # worker, validation on 50 frames of unseen random rigs every 2400 frames (learning_curve.csv).
 #
 #   OMP_NUM_THREADS=1 mvgformer-train experiment=anyrig        one core for the model, one worker renders
