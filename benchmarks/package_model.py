@@ -100,16 +100,17 @@ def initialized_from(cfg: Mapping[str, Any], depth: int = 0) -> dict:
     if not init:
         return {}
     source = Path(str(init))
+    source_run = source.parent.parent  # RUN of RUN/checkpoints/NAME.ckpt
     out: Dict[str, Any] = {"checkpoint": str(source)}
     if source.is_file():
         ckpt = load_checkpoint(source)
         out["commit"] = (ckpt.get("mvgformer") or {}).get("commit")
         out["step"] = ckpt.get("global_step")
-        frames = wall_clock(source.parent.parent, out["step"]).get("checkpoint_frames")
+        frames = wall_clock(source_run, out["step"]).get("checkpoint_frames")
         if frames is not None:
             out["frames"] = frames
         try:
-            out["command"] = run_command(source.parent.parent)
+            out["command"] = run_command(source_run)
         except PackagingError:  # the source's run folder has no Hydra record any more
             pass
         if depth + 1 < MAX_LINEAGE:

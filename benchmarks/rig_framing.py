@@ -21,8 +21,8 @@ import torch
 
 from mvgformer.data.arrangements import load_arrangement
 from mvgformer.data.synthetic.anyrig import AnyRigDataset
-from mvgformer.data.synthetic.scene import PEOPLE_MARGIN, RIG_AREAS
-from mvgformer.geometry import Camera, load_rig
+from mvgformer.data.synthetic.scene import RIG_AREAS
+from mvgformer.geometry import Camera, get_affine, load_rig
 
 PERSON_MM = 1700.0
 PACKAGED = (("panoptic", "CMU0"), ("panoptic", "CMU1"), ("panoptic", "CMU0ex3"), ("shelf", None), ("campus", None))
@@ -48,7 +48,7 @@ def person_heights(
             uv = uv.numpy()
             inside = (uv[:, 0] >= 0) & (uv[:, 0] < width) & (uv[:, 1] >= 0) & (uv[:, 1] < height)
             if bool((depth > 0).all()) and bool(inside.all()):
-                scale = min(input_size[0] / width, input_size[1] / height)
+                scale = get_affine((width, height), input_size)[0, 0]  # image to network pixels
                 out.append(float(np.linalg.norm(uv[0] - uv[1])) * scale)
     return out, tried
 
@@ -85,10 +85,7 @@ def main() -> None:
     heights, tried = [], 0
     for i in range(args.frames):
         frame = data.frame(i)
-        centre, extent = np.asarray(frame.space.center), np.asarray(frame.space.size)
-        half = extent[:2] / 2 - PEOPLE_MARGIN  # the people area inside the capture space
-        area = (centre[0] - half[0], centre[0] + half[0], centre[1] - half[1], centre[1] + half[1])
-        h, n = person_heights(frame.cameras, area, rng, 4, size)
+        h, n = person_heights(frame.cameras, frame.scene_config.area, rng, 4, size)
         heights += h
         tried += n
     report(f"any-rig space {args.space} distance {args.distance} fov {args.fov}", heights, tried)

@@ -172,16 +172,19 @@ def is_real(spec: Mapping[str, Any]) -> bool:
     """Whether a dataset config reads recorded data: its ``_target_`` is not one of the synthetic
     datasets (the rendered :class:`~mvgformer.data.SyntheticMultiViewDataset` and the
     rig-randomized :class:`~mvgformer.data.AnyRigDataset`, or a subclass)."""
-    from hydra.utils import get_class
+    import importlib
 
     from ..data import AnyRigDataset, SyntheticMultiViewDataset
 
     target = str(spec.get("_target_", ""))
+    module, _, name = target.rpartition(".")
     try:
-        cls = get_class(target)
-    except Exception:  # an unresolvable target: judged by its name
+        cls = getattr(importlib.import_module(module), name, None) if module else None
+    except ImportError:
+        cls = None
+    if not isinstance(cls, type):  # an unresolvable target: judged by its name
         return "Synthetic" not in target and "AnyRig" not in target
-    return not (isinstance(cls, type) and issubclass(cls, (SyntheticMultiViewDataset, AnyRigDataset)))
+    return not issubclass(cls, (SyntheticMultiViewDataset, AnyRigDataset))
 
 
 def _num_views(spec: Mapping[str, Any]) -> Optional[int]:
