@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any, Dict, Mapping, Optional, Tuple
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
+import numpy as np
 import torch
 
 from mvgformer.data import AnyRigDataset, SyntheticMultiViewDataset
@@ -13,11 +14,14 @@ from mvgformer.tasks.eval import training_input_size, training_space
 
 
 def add_rig_arguments(ap: argparse.ArgumentParser) -> None:
-    """``--rig``, ``--cameras``, ``--final-step`` and ``--score-evidence``: the rig a diagnosis runs
-    on and the network's evaluation-time settings."""
+    """``--rig``, ``--cameras``, ``--final-step``, ``--search`` and ``--score-evidence``: the rig a
+    diagnosis runs on and the network's evaluation-time settings."""
     ap.add_argument("--rig", default="panoptic", help="panoptic | shelf | campus | anyrig | a calibration file")
     ap.add_argument("--cameras", default=None, help="an arrangement (default CMU0 on panoptic, else all cameras)")
     ap.add_argument("--final-step", default=None, help="none | peaks (default: the checkpoint's model.net.final_step)")
+    ap.add_argument(
+        "--search", default=None, help="none | limbs (default: the checkpoint's model.net.final_step_search)"
+    )
     ap.add_argument("--score-evidence", default=None, help="none | height | height_seen (default: the checkpoint's)")
 
 
@@ -29,6 +33,8 @@ def diagnosed_module(a: argparse.Namespace) -> Tuple[Dict[str, Any], Any]:
     module = build_module(ckpt, ["CMU0"], where=a.ckpt).eval()
     if a.final_step is not None:
         module.net.final_step = a.final_step
+    if a.search is not None:
+        module.net.final_step_search = a.search
     if a.score_evidence is not None:
         module.net.score_evidence = a.score_evidence
     return ckpt, module
@@ -39,6 +45,17 @@ def person_errors(poses: torch.Tensor, gt: torch.Tensor, vis: torch.Tensor) -> t
     d = (poses[:, None] - gt[None]).norm(dim=-1)  # (N, P, J)
     w = vis[None].float()  # (1, P, J)
     return (d * w).sum(-1) / w.sum(-1).clamp(min=1)
+
+
+def print_share_table(
+    first: str, rows: Mapping[str, Sequence[float]], limits: Sequence[float] = (100, 150, 300)
+) -> None:
+    """A markdown table: per row, the share of its errors (mm) under each limit and their median."""
+    cols = " | ".join(f"under {x:g} mm" for x in limits)
+    print(f"| {first} | {cols} | median mm |\n|---|" + "---|" * (len(limits) + 1))
+    for name, err in rows.items():
+        e = np.array(err)
+        print(f"| {name} | " + " | ".join(f"{np.mean(e < x):.3f}" for x in limits) + f" | {np.median(e):.1f} |")
 
 
 def rig_frames(ckpt: Mapping[str, Any], a: argparse.Namespace) -> Any:

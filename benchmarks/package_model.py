@@ -47,7 +47,7 @@ from omegaconf import OmegaConf
 from machine import machine_line  # benchmarks/machine.py
 from mvgformer.model import MVGFormer
 from mvgformer.tasks.checkpoint import load_checkpoint, run_config, save_weights
-from mvgformer.tasks.packaged import packaged_model_path, slim_checkpoint
+from mvgformer.tasks.packaged import is_packaged, packaged_metadata, packaged_model_path, slim_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 SUITE_METRICS = ("ap25", "ap50", "ap100", "ap150", "map", "mpjpe", "recall500", "pcp")
@@ -99,6 +99,8 @@ def initialized_from(cfg: Mapping[str, Any], depth: int = 0) -> dict:
     init = cfg.get("init_ckpt")
     if not init:
         return {}
+    if is_packaged(init):  # the packaged model of the time: its own metadata has its lineage
+        return {"initialized_from": packaged_source()}
     source = Path(str(init))
     source_run = source.parent.parent  # RUN of RUN/checkpoints/NAME.ckpt
     out: Dict[str, Any] = {"checkpoint": str(source)}
@@ -116,6 +118,25 @@ def initialized_from(cfg: Mapping[str, Any], depth: int = 0) -> dict:
         if depth + 1 < MAX_LINEAGE:
             out.update(initialized_from(run_config(ckpt), depth + 1))
     return {"initialized_from": out}
+
+
+def packaged_source() -> Dict[str, Any]:
+    """``init_ckpt=packaged``: the packaged model it started from, as its metadata records it
+    (file sha256, commit, command, frames and its own ``initialized_from``); packaging reads it
+    before the new pair replaces it. A packaged file that no longer matches its metadata's sha256
+    is an error (the run's source cannot be named)."""
+    meta = packaged_metadata()
+    digest = hashlib.sha256(packaged_model_path().read_bytes()).hexdigest()
+    if meta.get("sha256") != digest:
+        raise PackagingError(
+            f"init_ckpt=packaged: {packaged_model_path()} (sha256 {digest[:12]}) does not match its metadata's "
+            f"sha256 ({str(meta.get('sha256'))[:12]}); the run's source cannot be named"
+        )
+    out: Dict[str, Any] = {"checkpoint": "packaged", "sha256": digest}
+    for key in ("commit", "command", "checkpoint_step", "checkpoint_frames", "initialized_from"):
+        if key in meta:
+            out[key] = meta[key]
+    return out
 
 
 def training_commit(ckpt: Mapping[str, Any], given: Optional[str], where: str) -> str:
@@ -245,9 +266,15 @@ def package(
     suite: str = "generalization",
     suite_dir: Optional[Path] = None,
     net_settings: Sequence[str] = (),
+    selected_by: Optional[str] = None,
 ) -> Dict[str, Any]:
-    """Package ``run`` (see the module docstring); returns the metadata written."""
+    """Package ``run`` (see the module docstring); returns the metadata written. ``selected_by``
+    says how a checkpoint other than ``best.ckpt`` (the run's monitor's pick) was chosen."""
     source = run / "checkpoints" / checkpoint
+    if checkpoint != "best.ckpt" and not selected_by:
+        raise PackagingError(
+            f"{source}: not the run's best.ckpt; say how it was chosen (--selected-by TEXT), the metadata records it"
+        )
     ckpt = load_checkpoint(source)
     settings = evaluation_settings(ckpt, net_settings, str(source))
     trained_at = training_commit(ckpt, commit, str(source))
@@ -290,7 +317,7 @@ def package(
             **initialized_from(cfg),
             "cpu": machine_line(),
             "torch": torch.__version__,
-            "selected_by": f"{cfg.get('monitor')} ({cfg.get('monitor_mode')})",
+            "selected_by": selected_by or f"{cfg.get('monitor')} ({cfg.get('monitor_mode')})",
             "evaluation_settings": settings,
             "suite": {
                 "name": str(_suite_config(metrics_file.parent).suite.get("name", suite)),
@@ -313,6 +340,7 @@ def main(argv: Optional[List[str]] = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path, help="the training run directory")
     parser.add_argument("--checkpoint", default="best.ckpt")
+    parser.add_argument("--selected-by", help="how --checkpoint was chosen, where it is not best.ckpt")
     parser.add_argument("--frames", type=int, default=50, help="synthetic frames per suite set")
     parser.add_argument("--metrics", type=Path, help="a suite run's metrics.json (of RUN's checkpoint) instead")
     parser.add_argument("--commit", help="the commit the run trained at, for a checkpoint that does not record it")
@@ -336,6 +364,7 @@ def main(argv: Optional[List[str]] = None) -> None:
             args.suite,
             args.suite_dir,
             args.net,
+            args.selected_by,
         )
     except PackagingError as exc:
         sys.exit(f"package_model: {exc}; nothing was replaced")

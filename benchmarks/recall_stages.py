@@ -26,10 +26,9 @@ from __future__ import annotations
 import argparse
 from typing import Dict, List
 
-import numpy as np
 import torch
 
-from _testset import add_rig_arguments, diagnosed_module, person_errors, rig_frames
+from _testset import add_rig_arguments, diagnosed_module, person_errors, print_share_table, rig_frames
 from mvgformer.data.collate import collate_samples
 from mvgformer.metrics import PoseAP
 from mvgformer.model.nms import nearby, postprocess
@@ -115,13 +114,7 @@ def main() -> None:
         f"{a.ckpt}: {a.frames} frames, filter_threshold {net.filter_threshold}, "
         f"score_threshold {post['score_threshold']}, nms {post['nms']}, nms_keep {post['nms_keep']}\n"
     )
-    print("| stage | persons with a pose < 100 mm | < 150 mm | < 300 mm | median nearest (mm) |\n|---|---|---|---|---|")
-    for name, err in stages.items():
-        e = np.array(err)
-        print(
-            f"| {name} | {np.mean(e < 100):.3f} | {np.mean(e < 150):.3f} | {np.mean(e < 300):.3f} | "
-            f"{np.median(e):.1f} |"
-        )
+    print_share_table("stage: the people with a pose", stages)
     m, o, k = ap_eval.compute(), ap_oracle.compute(), ap_pick.compute()
     print("\n| detections | AP100 | recall100 | mAP | MPJPE (mm) |\n|---|---|---|---|---|")
     for name, r in (("as evaluated", m), ("oracle ranking", o), ("oracle pick in the NMS groups", k)):

@@ -1,7 +1,7 @@
 # @package _global_
 # Sweep: the decoder ablation of docs/results.md "A decoder as accurate as its evidence": the
 # default decoder (`ref`: proposal-seeded queries, heatmap-times-learned view weights, the
-# learning-free last step, the evidence ranking) with each of them taken back alone, all of them
+# learning-free last step with its limb search, the evidence ranking) with each of them taken back alone, all of them
 # (`published_decoder`), the classifier trained on the step's poses (`quality_step`) and the other
 # view weights (conf/lever/), at the screening budget:
 #
@@ -11,5 +11,5 @@ hydra:
   mode: MULTIRUN
   sweeper:
     params:
-      lever: ref,published_decoder,grid,learned_weights,no_step,score_only,quality_step,heat_only,heat_gated
+      lever: ref,published_decoder,grid,learned_weights,no_step,no_search,score_only,quality_step,heat_only,heat_gated
 sweep_name: decoder

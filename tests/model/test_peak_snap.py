@@ -68,10 +68,11 @@ def _look_at(centre: np.ndarray, target: np.ndarray) -> np.ndarray:
     return np.stack([x, np.cross(z, x), z])
 
 
-def _rig(V: int = 4):
-    """V pinhole cameras around the origin, a 160 x 96 network input (image 640 x 384, affine x 1/4)."""
+def _rig(V: int = 4, scale: float = 0.25):
+    """V pinhole cameras around the origin, a 160 x 96 network input (image 640 x 384, affine x
+    ``scale``: 1/4 by default)."""
     K = np.array([[400.0, 0, 320], [0, 400.0, 192], [0, 0, 1]])
-    A = np.diag([0.25, 0.25, 1.0])
+    A = np.diag([scale, scale, 1.0])
     Rs, ts, Ps = [], [], []
     for v in range(V):
         a = 2 * np.pi * v / V + 0.3

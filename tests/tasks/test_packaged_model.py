@@ -16,6 +16,7 @@ from mvgformer.locations import conf_dir
 from mvgformer.tasks.checkpoint import CheckpointMismatchError, build_module, load_checkpoint
 from mvgformer.tasks.packaged import (
     packaged_metadata,
+    packaged_metadata_path,
     packaged_model_path,
     resolve_checkpoint_path,
     restore_precision,
@@ -289,6 +290,21 @@ def test_a_fine_tune_of_a_fine_tune_records_the_whole_lineage(run_and_suite, tmp
     }
 
 
+def test_a_fine_tune_of_the_packaged_model_records_its_lineage_from_the_metadata():
+    """init_ckpt=packaged: the source is the packaged file of the time, named by its sha256, with
+    the lineage its metadata records (read here from the metadata file itself)."""
+    import hashlib
+
+    pm = _package_model()
+    meta = json.loads(packaged_metadata_path().read_text())
+    got = pm.initialized_from({"init_ckpt": "packaged"})["initialized_from"]
+    assert got["checkpoint"] == "packaged"
+    assert got["sha256"] == hashlib.sha256(packaged_model_path().read_bytes()).hexdigest() == meta["sha256"]
+    assert got["commit"] == meta["commit"] and got["command"] == meta["command"]
+    assert got["checkpoint_frames"] == meta["checkpoint_frames"]
+    assert got["initialized_from"] == meta["initialized_from"]  # the packaged model's own sources
+
+
 def test_a_failure_after_the_suite_replaces_nothing(run_and_suite, tmp_path):
     import shutil
 
@@ -301,8 +317,12 @@ def test_a_failure_after_the_suite_replaces_nothing(run_and_suite, tmp_path):
     (broken / "metrics.json").write_text(json.dumps(metrics))
     with pytest.raises(pm.PackagingError, match=r"recall500 for suite sets \['CMU0'\]"):
         pm.package(run, out_dir=tmp_path / "out", metrics_file=broken / "metrics.json")
-    with pytest.raises(pm.PackagingError, match="the suite evaluated ckpt=.*best.ckpt, not this run's .*last.ckpt"):
+    with pytest.raises(pm.PackagingError, match=r"not the run's best.ckpt; say how it was chosen \(--selected-by"):
         pm.package(run, checkpoint="last.ckpt", out_dir=tmp_path / "out", metrics_file=suite / "metrics.json")
+    with pytest.raises(pm.PackagingError, match="the suite evaluated ckpt=.*best.ckpt, not this run's .*last.ckpt"):
+        pm.package(
+            run, checkpoint="last.ckpt", out_dir=tmp_path / "out", metrics_file=suite / "metrics.json", selected_by="x"
+        )
     assert {p.name: p.read_bytes() for p in (tmp_path / "out").iterdir()} == before  # no stage left either
 
 

@@ -227,6 +227,6 @@ def test_a_rig_randomized_run_trains_and_validates_with_each_decoder_lever(tmp_p
     assert "best/val/anyrig/mpjpe" in metrics and 0.0 <= metrics["test/anyrig/recall500"] <= 1.0
     net = run_config(load_checkpoint(tmp_path / "run" / "checkpoints" / "best.ckpt"))["model"]["net"]
     assert net["view_weights"] == ("gated" if lever == "heat_gated" else "product")  # ref: the default decoder
-    assert net["query_init"] == "proposals" and net["final_step"] == "peaks"
+    assert net["query_init"] == "proposals" and net["final_step"] == "peaks" and net["final_step_search"] == "limbs"
     loss = run_config(load_checkpoint(tmp_path / "run" / "checkpoints" / "best.ckpt"))["model"]["loss"]
     assert loss["quality_from"] == ("step" if lever == "quality_step" else "layer")

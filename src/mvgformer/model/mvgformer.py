@@ -25,6 +25,7 @@ from .backbone import PoseResNet
 from .decoder import DecoderLayer, real_entries
 from .evidence import SCORE_EVIDENCE, pose_evidence
 from .heatmaps import heatmap_evidence
+from .limb_search import search_limbs, search_settings
 from .losses import inverse_sigmoid
 from .outputs import LayerOutput, NetworkOutput
 from .peak_snap import check_step_settings, peak_step
@@ -102,6 +103,11 @@ class MVGFormer(nn.Module):
             (``"product"``), ``final_step_iterations`` times
             (:func:`~mvgformer.model.peak_snap.peak_step`); its output is an extra layer.
             Learning-free: it changes no weight and no training step.
+        final_step_search: ``none`` or ``limbs``: before the step, limb joints the layers put
+            far from their person (an elbow and its wrist on the other arm, ...) are searched for
+            on shells around their parent joints by heatmap support across the views
+            (:func:`~mvgformer.model.limb_search.search_limbs`, ``final_step_search_settings``
+            its :class:`~mvgformer.model.limb_search.LimbSearchSettings`).
         score_evidence: ``none``, ``height`` or ``height_seen``: at evaluation, the final
             output's ``rank_scores`` (what NMS and the ranking use) are its scores times the
             heatmap evidence of its poses (:func:`~mvgformer.model.evidence.pose_evidence`).
@@ -161,6 +167,8 @@ class MVGFormer(nn.Module):
         final_step_radius: int = 4,
         final_step_sigma: float = 2.0,
         final_step_iterations: int = 2,
+        final_step_search: str = "none",
+        final_step_search_settings: Optional[Dict[str, Union[int, float, Sequence[float]]]] = None,
         score_evidence: str = "none",
     ):
         super().__init__()
@@ -170,6 +178,8 @@ class MVGFormer(nn.Module):
         self.final_step, self.final_step_weights = final_step, final_step_weights
         self.final_step_radius, self.final_step_sigma = int(final_step_radius), float(final_step_sigma)
         self.final_step_iterations = int(final_step_iterations)
+        self.final_step_search = final_step_search
+        self.final_step_search_settings = search_settings(final_step_search, final_step_search_settings, num_joints)
         if score_evidence not in SCORE_EVIDENCE:
             raise ValueError(f"score_evidence must be one of {SCORE_EVIDENCE}, got '{score_evidence}'")
         self.score_evidence = score_evidence
@@ -477,7 +487,7 @@ class MVGFormer(nn.Module):
             last: the last decoder layer's outputs (poses_3d (B, Q, J, 3), view_conf (B, V, Q, J)).
             heatmaps: (B, V, J, H_h, W_h). net_size: (W_n, H_n).
         """
-        points, uv, weights = self._step(last.poses_3d, last.view_conf, heatmaps, cams, net_size)
+        points, uv, weights = self._step(last.poses_3d, last.view_conf, heatmaps, cams, net_size, last.active)
         return LayerOutput(
             poses_3d=points.to(last.poses_3d.dtype),
             scores=last.scores,
@@ -506,17 +516,26 @@ class MVGFormer(nn.Module):
         return points.to(layer.pair_poses_3d.dtype)
 
     def _step(
-        self, poses: Tensor, view_conf: Tensor, heatmaps: Tensor, cams: Dict[str, Tensor], net_size: Tuple[int, int]
+        self,
+        poses: Tensor,
+        view_conf: Tensor,
+        heatmaps: Tensor,
+        cams: Dict[str, Tensor],
+        net_size: Tuple[int, int],
+        active: Optional[Tensor] = None,
     ) -> Tuple[Tensor, Tensor, Tensor]:
         """:func:`~mvgformer.model.peak_snap.peak_step` with this network's step settings.
 
         Args:
-            poses: (B, R, J, 3) mm; view_conf: (B, V, R, J).
+            poses: (B, R, J, 3) mm; view_conf: (B, V, R, J); active: (B, R) the poses the limb
+                search reads (None: all).
         Returns:
             poses (B, R, J, 3), uv (B, V, R, J, 2), weights (B, V, R, J).
         """
         B, R, J, _ = poses.shape
         V = heatmaps.shape[1]
+        if self.final_step_search == "limbs":  # limbs far from their person first (model.limb_search)
+            poses, _ = search_limbs(poses, heatmaps, cams, net_size, self.final_step_search_settings, active)
         points, uv, weights = peak_step(
             poses.reshape(B, R * J, 3),  # (B, L, 3)
             view_conf.reshape(B, V, R * J),  # (B, V, L)

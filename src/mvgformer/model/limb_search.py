@@ -1,0 +1,166 @@
+"""A learning-free search for limbs the decoder put far from the person, before the last step.
+
+The last step (:mod:`.peak_snap`) refines each joint within a few heatmap pixels of where the
+decoder put it: from the true pose plus 100 mm of noise per coordinate it puts almost every person
+under 100 mm. What it cannot mend is a gross error: the people the packaged model misses on CMU0
+after the step have one or two limb joints (an elbow and its wrist, a knee, an ankle) 300-1000 mm
+off while the rest of the pose is right (docs/results.md, "The limb search").
+
+This search re-seeds such joints along the body's chains, parents first: elbows and knees from
+the shoulders and hips, then wrists and ankles from the (possibly re-seeded) elbows and knees.
+The candidates for a child joint lie on shells of radius ``radii`` (mm, the lengths a limb can
+have) around its parent, in ``directions`` directions spread over the sphere. Each candidate's
+support is the mean over all the views of the child's heatmap at its projection (0 in a view it
+does not project into), so a candidate must be seen by several views. A joint moves to its best
+candidate only where that candidate's support exceeds the joint's own by ``margin``; the step then
+refines it to sub-pixel.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Dict, Mapping, Optional, Tuple
+
+import torch
+from torch import Tensor
+
+from ..geometry.joints import PANOPTIC15
+from .evidence import heights_at
+
+# (parent, child) joint names of each stage; a stage's children are searched together
+LIMB_STAGES: Tuple[Tuple[Tuple[str, str], ...], ...] = (
+    (("l_shoulder", "l_elbow"), ("r_shoulder", "r_elbow"), ("l_hip", "l_knee"), ("r_hip", "r_knee")),
+    (("l_elbow", "l_wrist"), ("r_elbow", "r_wrist"), ("l_knee", "l_ankle"), ("r_knee", "r_ankle")),
+)
+LIMB_SEARCH = ("none", "limbs")
+DEFAULT_RADII = (150.0, 200.0, 250.0, 300.0, 350.0, 400.0, 450.0, 500.0, 550.0)
+MIRROR = {f"{a}_{j}": f"{b}_{j}" for a, b in (("l", "r"), ("r", "l")) for j in ("elbow", "wrist", "knee", "ankle")}
+
+
+@dataclass(frozen=True)
+class LimbSearchSettings:
+    """The search's settings (``model.net.final_step_search_settings``; module doc).
+
+    - ``radii``: candidate limb lengths, mm; ``directions``: candidate directions per length.
+    - ``max_own`` / ``margin``: a joint whose own support is below ``max_own`` moves to its best
+      candidate where that candidate's support exceeds its own by ``margin``.
+    - ``collapse`` / ``min_support``: a left or right joint within ``collapse`` mm of its mirror
+      joint (both sides on one limb: the heatmaps of a left joint often fire on the right one), the
+      side with the weaker own support moves to its best candidate at least ``collapse`` mm from
+      the mirror, where that candidate's support is at least ``min_support``; 0 turns it off.
+    """
+
+    radii: Tuple[float, ...] = DEFAULT_RADII
+    directions: int = 200
+    max_own: float = 0.1
+    margin: float = 0.2
+    collapse: float = 150.0
+    min_support: float = 0.15
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "radii", tuple(float(r) for r in self.radii))
+        if len(self.radii) == 0 or min(self.radii) <= 0:
+            raise ValueError(f"final_step_search_settings.radii must be positive lengths (mm), got {list(self.radii)}")
+        if int(self.directions) < 1:
+            raise ValueError(f"final_step_search_settings.directions must be >= 1, got {self.directions}")
+        for name in ("max_own", "margin", "collapse", "min_support"):
+            if float(getattr(self, name)) < 0:
+                raise ValueError(f"final_step_search_settings.{name} must be >= 0, got {getattr(self, name)}")
+
+
+def search_settings(search: str, settings: Optional[Mapping[str, Any]], num_joints: int) -> LimbSearchSettings:
+    """The settings of ``final_step_search``, refusing an unknown value, key or joint set."""
+    if search not in LIMB_SEARCH:
+        raise ValueError(f"final_step_search must be one of {LIMB_SEARCH}, got '{search}'")
+    known = set(LimbSearchSettings.__dataclass_fields__)
+    unknown = sorted(set(settings or {}) - known)
+    if unknown:
+        raise ValueError(f"final_step_search_settings: unknown key(s) {unknown}; the settings are {sorted(known)}")
+    if search == "limbs" and num_joints != PANOPTIC15.num_joints:
+        raise ValueError(
+            f"final_step_search='limbs' needs the panoptic15 joints ({PANOPTIC15.num_joints}), got {num_joints}"
+        )
+    return LimbSearchSettings(**dict(settings or {}))
+
+
+def sphere_directions(n: int) -> Tensor:
+    """(n, 3) unit vectors spread evenly over the sphere (a Fibonacci lattice)."""
+    if n < 1:
+        raise ValueError(f"limb search: directions must be >= 1, got {n}")
+    k = torch.arange(n, dtype=torch.float64) + 0.5
+    z = 1.0 - 2.0 * k / n
+    phi = math.pi * (1.0 + math.sqrt(5.0)) * k
+    rho = (1.0 - z * z).clamp(min=0).sqrt()
+    return torch.stack([rho * phi.cos(), rho * phi.sin(), z], -1).float()
+
+
+@torch.no_grad()
+def search_limbs(
+    poses: Tensor,
+    heatmaps: Tensor,
+    cams: Dict[str, Tensor],
+    net_size: Tuple[int, int],
+    settings: LimbSearchSettings = LimbSearchSettings(),
+    active: Optional[Tensor] = None,
+) -> Tuple[Tensor, Tensor]:
+    """Re-seed limb joints whose heatmap support is poor from their parents (module doc).
+
+    Args:
+        poses: (B, Q, J, 3) world mm, panoptic15 joints.
+        heatmaps: (B, V, J, H_h, W_h) the backbone's joint heatmaps.
+        cams: camera tensors. net_size: (W_n, H_n) network-input pixels.
+        settings: :class:`LimbSearchSettings`.
+        active: (B, Q) bool, the queries to search (None: all); the others are returned as given.
+    Returns:
+        poses (B, Q, J, 3) with the moved joints, and moved (B, Q, J) bool.
+    """
+    if active is not None:  # per sample, only its active queries (their number differs)
+        out = poses.float().clone()
+        moved = torch.zeros(poses.shape[:3], dtype=torch.bool, device=poses.device)
+        for b in range(poses.shape[0]):
+            idx = active[b].nonzero().flatten()  # (A,)
+            if idx.numel():
+                cams_b = {k: v[b : b + 1] for k, v in cams.items()}
+                out[b, idx], moved[b, idx] = (
+                    x[0] for x in search_limbs(poses[b : b + 1, idx], heatmaps[b : b + 1], cams_b, net_size, settings)
+                )
+        return out, moved
+    B, Q, J, _ = poses.shape
+    V = heatmaps.shape[1]
+
+    def support(points: Tensor, joint: Tensor) -> Tensor:
+        """(B, Q, K, ...) the mean over all views of ``joint``'s heatmap at points (B, Q, K, ..., 3);
+        joint: (K,), the joint of each k."""
+        shape = points.shape[:-1]
+        joint_of = joint.view(1, 1, -1, *([1] * (len(shape) - 3))).expand(shape)
+        value, _ = heights_at(points.reshape(B, -1, 3), joint_of.reshape(B, -1)[0], heatmaps, cams, net_size)
+        return (value.sum(1) / V).view(shape)
+
+    poses = poses.float().clone()
+    moved = torch.zeros(B, Q, J, dtype=torch.bool, device=poses.device)
+    shells = torch.tensor(settings.radii, device=poses.device)  # (S,)
+    dirs = sphere_directions(int(settings.directions)).to(poses.device)  # (D, 3)
+    offsets = (shells[:, None, None] * dirs[None]).reshape(-1, 3)  # (C, 3) with C = S * D
+    for stage in LIMB_STAGES:
+        parent = torch.tensor([PANOPTIC15.index(p) for p, _ in stage], device=poses.device)  # (K,)
+        child = torch.tensor([PANOPTIC15.index(c) for _, c in stage], device=poses.device)  # (K,)
+        mirror = torch.tensor([PANOPTIC15.index(MIRROR[c]) for _, c in stage], device=poses.device)  # (K,)
+        cand = poses[:, :, parent, None, :] + offsets  # (B, Q, K, C, 3)
+        cand_support = support(cand, child)  # (B, Q, K, C)
+        current, other = poses[:, :, child], poses[:, :, mirror]  # (B, Q, K, 3) each
+        own = support(current, child)  # (B, Q, K)
+        best, pick = cand_support.max(-1)  # (B, Q, K)
+        better = (best > own + settings.margin) & (own < settings.max_own)  # (B, Q, K)
+        if settings.collapse > 0:  # both sides on one limb: the weaker side moves away from the other
+            lost = ((current - other).norm(dim=-1) < settings.collapse) & (own <= support(other, mirror))
+            far = (cand - other[:, :, :, None]).norm(dim=-1) >= settings.collapse  # (B, Q, K, C)
+            far_best, far_pick = cand_support.masked_fill(~far, -1.0).max(-1)  # (B, Q, K)
+            redo = lost & (far_best >= settings.min_support)
+            pick = torch.where(redo, far_pick, pick)
+            better = better | redo
+        K = child.numel()
+        chosen = cand.gather(3, pick[..., None, None].expand(B, Q, K, 1, 3)).squeeze(3)  # (B, Q, K, 3)
+        poses[:, :, child] = torch.where(better[..., None], chosen, current)
+        moved[:, :, child] |= better
+    return poses, moved
