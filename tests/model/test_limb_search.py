@@ -144,3 +144,19 @@ def test_only_the_active_queries_are_searched():
     assert moved[0, 0, L_WRIST] and moved[0, 2, L_WRIST] and not moved[0, 1].any()
     torch.testing.assert_close(out[0, [0, 2]], every[0, [0, 2]])
     torch.testing.assert_close(out[0, 1], wrong)
+
+
+def test_a_batch_searches_each_sample_as_alone():
+    cams, X, uv = _person()
+    hm = _maps(uv)
+    truth = torch.tensor(X).float()
+    wrong = truth.clone()
+    wrong[L_WRIST] += torch.tensor([0.0, 0.0, 1000.0])
+    wrong[R_ELBOW] += torch.tensor([0.0, 0.0, 900.0])
+    pair = {k: torch.cat([v, v]) for k, v in cams.items()}  # two samples of the same rig
+    poses = torch.stack([wrong, truth])[:, None]  # (2, 1, J, 3): one needs the search, one does not
+    out, moved = search_limbs(poses, torch.cat([hm, hm]), pair, NET)
+    alone, _ = search_limbs(wrong[None, None], hm, cams, NET)
+    torch.testing.assert_close(out[0], alone[0])
+    assert moved[0, 0, L_WRIST] and moved[0, 0, R_ELBOW] and not moved[1].any()
+    torch.testing.assert_close(out[1, 0], truth)

@@ -35,7 +35,7 @@ def heights_at(
     """Each point's joint heatmap at its projection into every view (the nearest heatmap pixel).
 
     Args:
-        points: (B, L, 3) world mm. joint_of: (L,) the joint (heatmap) index of each point.
+        points: (B, L, 3) world mm. joint_of: (L,) or (B, L), the joint (heatmap) index of each point.
         heatmaps: (B, V, J, H_h, W_h) the backbone's joint heatmaps (network input / H_h stride).
         cams: camera tensors. net_size: (W_n, H_n) network-input pixels.
     Returns:
@@ -50,7 +50,9 @@ def heights_at(
     row = xy[..., 1].round().long()
     on_map = (col >= 0) & (col < Wh) & (row >= 0) & (row < Hh)
     flat = heatmaps.float().clamp(min=0).flatten(2)  # (B, V, J * H_h * W_h)
-    idx = joint_of.to(points.device) * (Hh * Wh) + row.clamp(0, Hh - 1) * Wh + col.clamp(0, Wh - 1)  # (B, V, L)
+    joint = joint_of.to(points.device)
+    joint = joint[None] if joint.dim() == 1 else joint[:, None]  # (1, L) or (B, 1, L)
+    idx = joint * (Hh * Wh) + row.clamp(0, Hh - 1) * Wh + col.clamp(0, Wh - 1)  # (B, V, L)
     return flat.gather(2, idx) * (on_map & inside), inside
 
 

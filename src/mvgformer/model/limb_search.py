@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Dict, Mapping, Optional, Tuple
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 import torch
 from torch import Tensor
@@ -130,37 +130,56 @@ def search_limbs(
     V = heatmaps.shape[1]
 
     def support(points: Tensor, joint: Tensor) -> Tensor:
-        """(B, Q, K, ...) the mean over all views of ``joint``'s heatmap at points (B, Q, K, ..., 3);
-        joint: (K,), the joint of each k."""
-        shape = points.shape[:-1]
-        joint_of = joint.view(1, 1, -1, *([1] * (len(shape) - 3))).expand(shape)
-        value, _ = heights_at(points.reshape(B, -1, 3), joint_of.reshape(B, -1)[0], heatmaps, cams, net_size)
-        return (value.sum(1) / V).view(shape)
+        """(B, N) the mean over all views of each point's joint heatmap; points (B, N, 3), joint (B, N)."""
+        value, _ = heights_at(points, joint, heatmaps, cams, net_size)  # (B, V, N)
+        return value.sum(1) / V
 
-    poses = poses.float().clone()
-    moved = torch.zeros(B, Q, J, dtype=torch.bool, device=poses.device)
+    def index(names: Sequence[str]) -> Tensor:
+        return torch.tensor([PANOPTIC15.index(n) for n in names], device=poses.device)  # (K,)
+
+    flat = poses.float().reshape(B, Q * J, 3).clone()  # point q * J + j
+    moved = torch.zeros(B, Q * J, dtype=torch.bool, device=poses.device)
     shells = torch.tensor(settings.radii, device=poses.device)  # (S,)
     dirs = sphere_directions(int(settings.directions)).to(poses.device)  # (D, 3)
     offsets = (shells[:, None, None] * dirs[None]).reshape(-1, 3)  # (C, 3) with C = S * D
+    C = offsets.shape[0]
+    queries = torch.arange(Q, device=poses.device)[:, None] * J  # (Q, 1)
     for stage in LIMB_STAGES:
-        parent = torch.tensor([PANOPTIC15.index(p) for p, _ in stage], device=poses.device)  # (K,)
-        child = torch.tensor([PANOPTIC15.index(c) for _, c in stage], device=poses.device)  # (K,)
-        mirror = torch.tensor([PANOPTIC15.index(MIRROR[c]) for _, c in stage], device=poses.device)  # (K,)
-        cand = poses[:, :, parent, None, :] + offsets  # (B, Q, K, C, 3)
-        cand_support = support(cand, child)  # (B, Q, K, C)
-        current, other = poses[:, :, child], poses[:, :, mirror]  # (B, Q, K, 3) each
-        own = support(current, child)  # (B, Q, K)
-        best, pick = cand_support.max(-1)  # (B, Q, K)
-        better = (best > own + settings.margin) & (own < settings.max_own)  # (B, Q, K)
-        if settings.collapse > 0:  # both sides on one limb: the weaker side moves away from the other
-            lost = ((current - other).norm(dim=-1) < settings.collapse) & (own <= support(other, mirror))
-            far = (cand - other[:, :, :, None]).norm(dim=-1) >= settings.collapse  # (B, Q, K, C)
-            far_best, far_pick = cand_support.masked_fill(~far, -1.0).max(-1)  # (B, Q, K)
-            redo = lost & (far_best >= settings.min_support)
+        parent, child = index([p for p, _ in stage]), index([c for _, c in stage])  # (K,) each
+        mirror = index([MIRROR[c] for _, c in stage])  # (K,)
+        at_child, at_parent, at_mirror = ((queries + i).reshape(-1) for i in (child, parent, mirror))  # (Q * K,)
+        current, other = flat[:, at_child], flat[:, at_mirror]  # (B, Q * K, 3) before this stage moves any
+        child_of = child.repeat(Q).expand(B, -1)  # (B, Q * K) the joint of each searched point
+        own = support(current, child_of)  # (B, Q * K)
+        lone = own < settings.max_own  # a joint with no evidence where it is
+        lost = torch.zeros_like(lone)  # the weaker of a left / right pair on one limb
+        if settings.collapse > 0:
+            mirror_of = mirror.repeat(Q).expand(B, -1)
+            lost = ((current - other).norm(dim=-1) < settings.collapse) & (own <= support(other, mirror_of))
+        eligible = lone | lost  # (B, Q * K): only these read candidates
+        E = int(eligible.sum(1).max())
+        if E == 0:
+            continue
+        order = eligible.float().argsort(dim=1, descending=True, stable=True)[:, :E]  # (B, E) eligible first
+
+        def take(x: Tensor) -> Tensor:
+            """x (B, Q * K, ...) at the eligible entries: (B, E, ...)."""
+            return x.gather(1, order.view(B, E, *([1] * (x.dim() - 2))).expand(B, E, *x.shape[2:]))
+
+        cand = take(flat[:, at_parent])[:, :, None] + offsets  # (B, E, C, 3) shells around the parents
+        joints = take(child_of)[..., None].expand(B, E, C)  # (B, E, C)
+        cand_support = support(cand.reshape(B, E * C, 3), joints.reshape(B, E * C)).view(B, E, C)
+        best, pick = cand_support.max(-1)  # (B, E)
+        better = (best > take(own) + settings.margin) & take(lone)
+        if settings.collapse > 0:  # the weaker side moves at least `collapse` mm away from the other
+            far = (cand - take(other)[:, :, None]).norm(dim=-1) >= settings.collapse  # (B, E, C)
+            far_best, far_pick = cand_support.masked_fill(~far, -1.0).max(-1)  # (B, E)
+            redo = take(lost) & (far_best >= settings.min_support)
             pick = torch.where(redo, far_pick, pick)
             better = better | redo
-        K = child.numel()
-        chosen = cand.gather(3, pick[..., None, None].expand(B, Q, K, 1, 3)).squeeze(3)  # (B, Q, K, 3)
-        poses[:, :, child] = torch.where(better[..., None], chosen, current)
-        moved[:, :, child] |= better
-    return poses, moved
+        better = better & take(eligible)  # padding entries (a sample with fewer eligible) never move
+        chosen = cand.gather(2, pick[..., None, None].expand(B, E, 1, 3)).squeeze(2)  # (B, E, 3)
+        target = at_child[order]  # (B, E) point indices
+        flat = flat.scatter(1, target[..., None].expand(B, E, 3), torch.where(better[..., None], chosen, take(current)))
+        moved = moved.scatter(1, target, take(moved[:, at_child]) | better)
+    return flat.view(B, Q, J, 3), moved.view(B, Q, J)
