@@ -94,11 +94,13 @@ def test_sampling_offsets_get_a_tenth_of_the_learning_rate():
 
 
 def test_tiny_model_overfits_a_handful_of_frames():
-    """2 frames, up to 2 people each: AP100 = 1.0 after a CPU minute of training."""
+    """2 frames, up to 2 people each: AP100 = 1.0 after 400 steps (a CPU minute or two). 200 steps
+    were enough on the AVX2 and AMX machines of 2026-12-17 to 2026-12-20, not on the AVX-512 AMD
+    EPYC of 2026-12-24 (AP100 0.95 there): a tiny run's floats differ from CPU to CPU."""
     L.seed_everything(0)
     ds = _frames(2)
     m = MVGFormerModule(NET, eval_sets=["train"], optim={"lr": 4e-3, "milestones": [10000]}, assignment={"k": 3})
-    trainer = _trainer(max_steps=200, gradient_clip_val=0.1, limit_val_batches=0)
+    trainer = _trainer(max_steps=400, gradient_clip_val=0.1, limit_val_batches=0)
     trainer.fit(m, DataLoader(ds, batch_size=2, shuffle=True, collate_fn=collate_samples))
     evaluator = _trainer()
     evaluator.validate(m, DataLoader(ds, batch_size=2, collate_fn=collate_samples), verbose=False)
