@@ -524,6 +524,8 @@ def test_a_killed_prediction_started_again_continues_and_writes_each_frame_once(
     monkeypatch.chdir(tmp_path)
     same = compose_cfg("predict", [*command, "progress_bar=false"], tmp_path / "x")  # paths.log_dir: logs
     assert str(same.paths.log_dir) == str(logs) and OmegaConf.select(same, "hydra.run.dir") == str(run)
+    while time.strftime("%Y-%m-%d_%H-%M-%S") == run.name:  # a new run's name is the second it starts in:
+        time.sleep(0.05)  # on a fast machine the killed run may have started within this second
     other = compose_cfg("predict", [*command, "progress_bar=false", "frames=0:5"], tmp_path / "x")
     assert OmegaConf.select(other, "hydra.run.dir").startswith(str(logs / "predict" / "runs"))
     assert OmegaConf.select(other, "hydra.run.dir") != str(run)
