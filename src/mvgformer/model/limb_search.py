@@ -4,16 +4,21 @@ The last step (:mod:`.peak_snap`) refines each joint within a few heatmap pixels
 decoder put it: from the true pose plus 100 mm of noise per coordinate it puts almost every person
 under 100 mm. What it cannot mend is a gross error: the people the packaged model misses on CMU0
 after the step have one or two limb joints (an elbow and its wrist, a knee, an ankle) 300-1000 mm
-off while the rest of the pose is right (docs/results.md, "The limb search").
+off while the rest of the pose is right, most often on the other side's limb, where the backbone's
+left heatmap fires too (docs/results.md, "The limb search before the step";
+``benchmarks/step_basin.py --failures``).
 
 This search re-seeds such joints along the body's chains, parents first: elbows and knees from
 the shoulders and hips, then wrists and ankles from the (possibly re-seeded) elbows and knees.
 The candidates for a child joint lie on shells of radius ``radii`` (mm, the lengths a limb can
 have) around its parent, in ``directions`` directions spread over the sphere. Each candidate's
 support is the mean over all the views of the child's heatmap at its projection (0 in a view it
-does not project into), so a candidate must be seen by several views. A joint moves to its best
-candidate only where that candidate's support exceeds the joint's own by ``margin``; the step then
-refines it to sub-pixel.
+does not project into), so a candidate must be seen by several views. Only two kinds of joint
+are searched (:class:`LimbSearchSettings`): one with no evidence where it is (own support below
+``max_own``), which moves where its best candidate's support exceeds its own by ``margin``; and
+the weaker of a left / right pair within ``collapse`` mm of each other, which moves to its best
+candidate at least ``collapse`` mm from the other side. A dense search of every joint would find
+"ghosts" where other people's heatmaps cross. The step then refines the moved joints to sub-pixel.
 """
 
 from __future__ import annotations
