@@ -120,17 +120,6 @@ def search_limbs(
     Returns:
         poses (B, Q, J, 3) with the moved joints, and moved (B, Q, J) bool.
     """
-    if active is not None:  # per sample, only its active queries (their number differs)
-        out = poses.float().clone()
-        moved = torch.zeros(poses.shape[:3], dtype=torch.bool, device=poses.device)
-        for b in range(poses.shape[0]):
-            idx = active[b].nonzero().flatten()  # (A,)
-            if idx.numel():
-                cams_b = {k: v[b : b + 1] for k, v in cams.items()}
-                out[b, idx], moved[b, idx] = (
-                    x[0] for x in search_limbs(poses[b : b + 1, idx], heatmaps[b : b + 1], cams_b, net_size, settings)
-                )
-        return out, moved
     B, Q, J, _ = poses.shape
     V = heatmaps.shape[1]
 
@@ -152,6 +141,7 @@ def search_limbs(
     for stage in LIMB_STAGES:
         parent, child = index([p for p, _ in stage]), index([c for _, c in stage])  # (K,) each
         mirror = index([MIRROR[c] for _, c in stage])  # (K,)
+        K = child.numel()
         at_child, at_parent, at_mirror = ((queries + i).reshape(-1) for i in (child, parent, mirror))  # (Q * K,)
         current, other = flat[:, at_child], flat[:, at_mirror]  # (B, Q * K, 3) before this stage moves any
         child_of = child.repeat(Q).expand(B, -1)  # (B, Q * K) the joint of each searched point
@@ -162,6 +152,8 @@ def search_limbs(
             mirror_of = mirror.repeat(Q).expand(B, -1)
             lost = ((current - other).norm(dim=-1) < settings.collapse) & (own <= support(other, mirror_of))
         eligible = lone | lost  # (B, Q * K): only these read candidates
+        if active is not None:  # only the active queries' joints
+            eligible &= active.repeat_interleave(K, dim=1)
         E = int(eligible.sum(1).max())
         if E == 0:
             continue
