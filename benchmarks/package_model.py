@@ -126,7 +126,7 @@ def packaged_source() -> Dict[str, Any]:
     before the new pair replaces it. A packaged file that no longer matches its metadata's sha256
     is an error (the run's source cannot be named)."""
     meta = packaged_metadata()
-    digest = hashlib.sha256(packaged_model_path().read_bytes()).hexdigest()
+    digest = sha256(packaged_model_path())
     if meta.get("sha256") != digest:
         raise PackagingError(
             f"init_ckpt=packaged: {packaged_model_path()} (sha256 {digest[:12]}) does not match its metadata's "
