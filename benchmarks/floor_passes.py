@@ -5,7 +5,8 @@ Synthetic footage through the example rig (z-up, floor at z = 0), its calibratio
 the origin 1.234 m above the floor, up estimated from the cameras; pass 0 is the provisional
 floor alone (1 m below the optical axes' meeting point). Prints the floor's error (mm) after each
 number of passes. The numbers in ``tests/tasks/test_floor_auto.py`` and
-``docs/your_own_cameras.md`` are from ``python benchmarks/floor_passes.py --passes 1,2,3,5,8``.
+``docs/your_own_cameras.md`` are from ``python benchmarks/floor_passes.py --passes 1,2,3`` (and
+``--seed 8`` / ``9`` / ``10``, ``--ckpt``).
 """
 
 from __future__ import annotations

@@ -33,23 +33,35 @@ from .conftest import compose_cfg, one_thread
 CMU0 = list(load_arrangement("CMU0").cameras)
 SEQ = "mine"
 FRAMES = 3
+CROWD_FRAMES = 20
 
 
 @pytest.fixture(scope="module")
 def footage(tmp_path_factory):
-    root = tmp_path_factory.mktemp("footage")
+    return export_cmu0(tmp_path_factory.mktemp("footage"), FRAMES, max_people=2)
+
+
+def export_cmu0(root, frames: int, max_people: int):
+    """``frames`` synthetic frames (seed 1000) through CMU0 at 256 x 144, in the Panoptic layout."""
     export_dataset(
         "panoptic",
         root,
-        num_frames=FRAMES,
+        num_frames=frames,
         seed=1000,
         cameras=CMU0,
         image_size=(256, 144),
         sequence=SEQ,
-        scene={"max_people": 2},
+        scene={"max_people": max_people},
         progress=False,
     )
     return root
+
+
+@pytest.fixture(scope="module")
+def crowd(tmp_path_factory):
+    """20 frames of up to 3 people (43 in all): enough people that a mean error compares two runs
+    to within a few percent (over the 5 people of ``footage`` it moved by 15 % with the world's yaw)."""
+    return export_cmu0(tmp_path_factory.mktemp("crowd"), CROWD_FRAMES, max_people=3)
 
 
 @pytest.fixture(scope="module")
@@ -659,12 +671,12 @@ def _errors_to_gt(poses, valid, gt_frames):
     return float(np.mean(errors))
 
 
-def test_align_true_predicts_in_the_calibrations_own_tilted_frame(footage, tmp_path):
+def test_align_true_predicts_in_the_calibrations_own_tilted_frame(crowd, tmp_path):
     """The footage's z-up calibration rewritten in camera 0's frame (as aniposelib leaves it):
     with align=true the poses come back in camera 0's frame, as accurate as the z-up run."""
     from mvgformer.geometry.alignment import tilt_degrees
 
-    seq = footage / SEQ
+    seq = crowd / SEQ
     z_up = read_calibration(seq / f"calibration_{SEQ}.json")
     R0, t0 = z_up[0].R, z_up[0].t
     cam0 = [c.__class__(c.name, c.K, c.R @ R0.T, c.t - c.R @ R0.T @ t0, c.dist, c.width, c.height) for c in z_up]
@@ -682,14 +694,17 @@ def test_align_true_predicts_in_the_calibrations_own_tilted_frame(footage, tmp_p
         )
         task.run(cfg)
     a, b = np.load(tmp_path / "zup" / "poses.npz"), np.load(tmp_path / "aligned" / "poses.npz")
-    ds = PanopticDataset(footage, sequences=[SEQ], interval=1, cameras="CMU0", input_size=(256, 144), use_cache=False)
-    gt = [ds[i]["poses_3d"][ds[i]["person_valid"]].double().numpy() for i in range(FRAMES)]
+    ds = PanopticDataset(crowd, sequences=[SEQ], interval=1, cameras="CMU0", input_size=(256, 144), use_cache=False)
+    gt = [ds[i]["poses_3d"][ds[i]["person_valid"]].double().numpy() for i in range(CROWD_FRAMES)]
     gt_cam0 = [g @ R0.T + t0 for g in gt]
     err_zup = _errors_to_gt(a["poses"], a["valid"], gt)
     err_aligned = _errors_to_gt(b["poses"], b["valid"], gt_cam0)
-    # measured with the packaged model shipped since 2026-12-20 (the default decoder, proposal
-    # queries): 76.5 mm aligned against 76.4 mm z-up (1.001x); the model before it, seeded only
-    # by the axis-aligned query grid, felt camera 0's unrecoverable yaw: 229 against 186 mm
+    # measured over these 43 people with the packaged model shipped on 2026-12-24: 81.2 mm aligned
+    # against 74.7 mm z-up (1.087x); with the true up instead of the estimate (2.5 deg off) 75.6 mm
+    # (1.012x), so the gap is the up estimate's. Over the 5 people of `footage` the same model gave
+    # 79.0 / 75.3 and the true up 86.3 mm: yaw alone moved one person by 70 mm there. The model
+    # before 2026-12-20, seeded only by the axis-aligned query grid, felt camera 0's unrecoverable
+    # yaw: 229 against 186 mm
     assert err_zup < 150.0
     print(f"tilted frame: aligned {err_aligned:.1f} mm, z-up {err_zup:.1f} mm")
     assert err_aligned <= 1.1 * err_zup, (err_aligned, err_zup)
