@@ -160,3 +160,36 @@ def test_a_batch_searches_each_sample_as_alone():
     torch.testing.assert_close(out[0], alone[0])
     assert moved[0, 0, L_WRIST] and moved[0, 0, R_ELBOW] and not moved[1].any()
     torch.testing.assert_close(out[1, 0], truth)
+
+
+def _project(X: np.ndarray) -> np.ndarray:
+    """(V, J, 2) network px of (J, 3) world points through :func:`_person`'s rig (numpy pinhole)."""
+    _, P = _rig(V, scale=0.5)
+    proj = np.einsum("vij,lj->vli", P, np.hstack([X, np.ones((len(X), 1))]))
+    return proj[..., :2] / proj[..., 2:]
+
+
+def test_a_wrist_on_a_neighbours_wrist_comes_back_when_its_forearm_outgrows_the_other():
+    cams, _, _ = _person()
+    # the mean pose, arms down: its left and right limbs differ in length by < 60 mm (by hand)
+    X = mean_pose().double().numpy() + np.array([100.0, -50.0, 900.0])  # (J, 3)
+    Y = X + np.array([-800.0, 300.0, 0.0])  # a second person 0.85 m away, the same pose
+    hm = torch.maximum(_blobs(_project(X)), _blobs(_project(Y)))[None]  # (1, V, J, H_h, W_h) both people
+    truth = torch.tensor(X).float()
+    wrong = truth.clone()
+    wrong[L_WRIST] = torch.tensor(Y[L_WRIST]).float()  # the left wrist on the neighbour's: full support there
+    forearm = (wrong[L_WRIST] - wrong[L_ELBOW]).norm()
+    other = (truth[R_WRIST] - truth[R_ELBOW]).norm()
+    assert forearm > other + 500.0, (forearm, other)  # by hand: the mirror's forearm is the true length
+    off, _ = search_limbs(wrong[None, None], hm, cams, NET)  # the default settings: the wrist is supported
+    torch.testing.assert_close(off[0, 0], wrong)
+    settings = LimbSearchSettings(stretch=150.0)
+    out, moved = search_limbs(wrong[None, None], hm, cams, NET, settings)
+    assert moved[0, 0].nonzero().flatten().tolist() == [L_WRIST]
+    step = peak_step(out.view(1, -1, 3), torch.full((1, V, 15), 1.0 / V), hm, cams, NET, "heatmap", iterations=8)[0]
+    assert (step.view(-1, 3) - truth).norm(dim=-1).max() < 30.0  # back on its own wrist after the step
+    # both people's true poses: equal forearms, nothing moves
+    same, moved = search_limbs(torch.stack([truth, torch.tensor(Y).float()])[None], hm, cams, NET, settings)
+    assert not moved.any()
+    with pytest.raises(ValueError, match="stretch"):
+        LimbSearchSettings(stretch=-1.0)

@@ -13,12 +13,14 @@ the shoulders and hips, then wrists and ankles from the (possibly re-seeded) elb
 The candidates for a child joint lie on shells of radius ``radii`` (mm, the lengths a limb can
 have) around its parent, in ``directions`` directions spread over the sphere. Each candidate's
 support is the mean over all the views of the child's heatmap at its projection (0 in a view it
-does not project into), so a candidate must be seen by several views. Only two kinds of joint
+does not project into), so a candidate must be seen by several views. Only three kinds of joint
 are searched (:class:`LimbSearchSettings`): one with no evidence where it is (own support below
-``max_own``), which moves where its best candidate's support exceeds its own by ``margin``; and
+``max_own``), which moves where its best candidate's support exceeds its own by ``margin``;
 the weaker of a left / right pair within ``collapse`` mm of each other, which moves to its best
-candidate at least ``collapse`` mm from the other side. A dense search of every joint would find
-"ghosts" where other people's heatmaps cross. The step then refines the moved joints to sub-pixel.
+candidate at least ``collapse`` mm from the other side; and (``stretch`` > 0) the child of a limb
+longer than its mirror limb by more than ``stretch``, which moves to its best candidate of about
+the mirror's length. A dense search of every joint would find "ghosts" where other people's
+heatmaps cross. The step then refines the moved joints to sub-pixel.
 """
 
 from __future__ import annotations
@@ -54,6 +56,11 @@ class LimbSearchSettings:
       joint (both sides on one limb: the heatmaps of a left joint often fire on the right one), the
       side with the weaker own support moves to its best candidate at least ``collapse`` mm from
       the mirror, where that candidate's support is at least ``min_support``; 0 turns it off.
+    - ``stretch``: a limb (parent to child) longer than its mirror limb by more than ``stretch``
+      mm moves to its best candidate whose length is within ``stretch / 2`` of the mirror's, where
+      that candidate's support is at least ``min_support``; 0 turns it off. A body's left and
+      right limbs have one length, so such a child sits on someone else's joint (the decoder put a
+      wrist on a neighbour's wrist, where its heatmap fires as strongly), or its mirror is short.
     """
 
     radii: Tuple[float, ...] = DEFAULT_RADII
@@ -62,6 +69,7 @@ class LimbSearchSettings:
     margin: float = 0.2
     collapse: float = 150.0
     min_support: float = 0.15
+    stretch: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "radii", tuple(float(r) for r in self.radii))
@@ -69,7 +77,7 @@ class LimbSearchSettings:
             raise ValueError(f"final_step_search_settings.radii must be positive lengths (mm), got {list(self.radii)}")
         if int(self.directions) < 1:
             raise ValueError(f"final_step_search_settings.directions must be >= 1, got {self.directions}")
-        for name in ("max_own", "margin", "collapse", "min_support"):
+        for name in ("max_own", "margin", "collapse", "min_support", "stretch"):
             if float(getattr(self, name)) < 0:
                 raise ValueError(f"final_step_search_settings.{name} must be >= 0, got {getattr(self, name)}")
 
@@ -141,6 +149,7 @@ def search_limbs(
     for stage in LIMB_STAGES:
         parent, child = index([p for p, _ in stage]), index([c for _, c in stage])  # (K,) each
         mirror = index([MIRROR[c] for _, c in stage])  # (K,)
+        mirror_parent = index([("r" if p[0] == "l" else "l") + p[1:] for p, _ in stage])  # (K,)
         K = child.numel()
         at_child, at_parent, at_mirror = ((queries + i).reshape(-1) for i in (child, parent, mirror))  # (Q * K,)
         current, other = flat[:, at_child], flat[:, at_mirror]  # (B, Q * K, 3) before this stage moves any
@@ -151,7 +160,12 @@ def search_limbs(
         if settings.collapse > 0:
             mirror_of = mirror.repeat(Q).expand(B, -1)
             lost = ((current - other).norm(dim=-1) < settings.collapse) & (own <= support(other, mirror_of))
-        eligible = lone | lost  # (B, Q * K): only these read candidates
+        stretched = torch.zeros_like(lone)  # a limb longer than its mirror by more than `stretch`
+        if settings.stretch > 0:
+            length = (current - flat[:, at_parent]).norm(dim=-1)  # (B, Q * K)
+            mirror_length = (other - flat[:, (queries + mirror_parent).reshape(-1)]).norm(dim=-1)
+            stretched = length > mirror_length + settings.stretch
+        eligible = lone | lost | stretched  # (B, Q * K): only these read candidates
         if active is not None:  # only the active queries' joints
             eligible &= active.repeat_interleave(K, dim=1)
         E = int(eligible.sum(1).max())
@@ -174,6 +188,13 @@ def search_limbs(
             redo = take(lost) & (far_best >= settings.min_support)
             pick = torch.where(redo, far_pick, pick)
             better = better | redo
+        if settings.stretch > 0:  # the longer side moves to a length within stretch / 2 of the mirror's
+            radius = shells.repeat_interleave(dirs.shape[0])  # (C,) each candidate's limb length
+            plausible = (radius - take(mirror_length)[..., None]).abs() <= settings.stretch / 2  # (B, E, C)
+            st_best, st_pick = cand_support.masked_fill(~plausible, -1.0).max(-1)  # (B, E)
+            restretch = take(stretched) & (st_best >= settings.min_support) & ~better
+            pick = torch.where(restretch, st_pick, pick)
+            better = better | restretch
         better = better & take(eligible)  # padding entries (a sample with fewer eligible) never move
         chosen = cand.gather(2, pick[..., None, None].expand(B, E, 1, 3)).squeeze(2)  # (B, E, 3)
         target = at_child[order]  # (B, E) point indices
