@@ -40,7 +40,7 @@ net:
   final_step_search: limbs     # none | limbs: before the step, re-seed the limb joints the layers put far
                                # from their person from their parents' heatmap support
                                # (mvgformer.model.limb_search; evaluation only, like the step)
-  final_step_search_settings: {}  # its LimbSearchSettings (the defaults: radii 150-550 mm, ...)
+  final_step_search_settings: {}  # its LimbSearchSettings (the defaults: radii 150-550 mm, stretch 150 mm, ...)
   score_evidence: height_seen  # none (published) | height | height_seen: at evaluation NMS and the
                                # ranking use the score times the heatmap evidence of the reported
                                # pose (mvgformer.model.evidence); the threshold stays on the score

@@ -16,6 +16,7 @@ from tests.model.test_peak_snap import _heatmaps, _rig
 
 V, NET, MAP = 4, (320, 192), (48, 80)  # network input and heatmaps (stride 4): ~90 mm per heatmap pixel
 L_ELBOW, L_WRIST, R_ELBOW, R_WRIST = (PANOPTIC15.index(n) for n in ("l_elbow", "l_wrist", "r_elbow", "r_wrist"))
+L_SHOULDER, R_SHOULDER = PANOPTIC15.index("l_shoulder"), PANOPTIC15.index("r_shoulder")
 
 
 def _person():
@@ -23,7 +24,14 @@ def _person():
     projections."""
     cams, P = _rig(V, scale=0.5)
     X = mean_pose().double().numpy() + np.array([100.0, -50.0, 900.0])  # (J, 3)
-    X[[R_ELBOW, R_WRIST]] += np.array([250.0, -150.0, 0.0])  # the arms ~0.5-0.7 m apart
+    # the right arm raised 90 degrees sideways about its shoulder (its limbs keep their lengths):
+    # the wrists 0.45 m apart, the elbows 0.72 m
+    shoulder = X[R_SHOULDER]
+    axis = np.cross([0.0, 0.0, 1.0], shoulder - X[L_SHOULDER])
+    axis /= np.linalg.norm(axis)
+    turn = np.cross(np.eye(3), -axis)  # (3, 3) rotation by -90 degrees about `axis` (Rodrigues)
+    turn = np.eye(3) + turn + turn @ turn
+    X[[R_ELBOW, R_WRIST]] = shoulder + (X[[R_ELBOW, R_WRIST]] - shoulder) @ turn.T
     proj = np.einsum("vij,lj->vli", P, np.hstack([X, np.ones((len(X), 1))]))
     uv = proj[..., :2] / proj[..., 2:]  # (V, J, 2) network px, an independent pinhole projection
     return cams, X, uv
@@ -181,9 +189,10 @@ def test_a_wrist_on_a_neighbours_wrist_comes_back_when_its_forearm_outgrows_the_
     forearm = (wrong[L_WRIST] - wrong[L_ELBOW]).norm()
     other = (truth[R_WRIST] - truth[R_ELBOW]).norm()
     assert forearm > other + 500.0, (forearm, other)  # by hand: the mirror's forearm is the true length
-    off, _ = search_limbs(wrong[None, None], hm, cams, NET)  # the default settings: the wrist is supported
+    off, _ = search_limbs(wrong[None, None], hm, cams, NET, LimbSearchSettings(stretch=0.0))  # supported there
     torch.testing.assert_close(off[0, 0], wrong)
-    settings = LimbSearchSettings(stretch=150.0)
+    settings = LimbSearchSettings()  # stretch 150 mm
+    assert settings.stretch == 150.0
     out, moved = search_limbs(wrong[None, None], hm, cams, NET, settings)
     assert moved[0, 0].nonzero().flatten().tolist() == [L_WRIST]
     step = peak_step(out.view(1, -1, 3), torch.full((1, V, 15), 1.0 / V), hm, cams, NET, "heatmap", iterations=8)[0]

@@ -20,15 +20,15 @@ SHIFT = 1234.0
 # Measured on this footage with the packaged model (python benchmarks/floor_passes.py --passes
 # 1,2,3; up estimated), the floor's error after:
 #   the provisional floor alone (1 m below the optical axes' meeting point)  328 mm
-#   one correction pass                                                        -3.3 mm
-#   two passes (floor=auto)                                                    +3.6 mm
-#   three                                                                      +3.6 mm
-# with the model shipped on 2026-12-24, after two passes; two later fine-tunes of it +2.1 and +4.3
-# mm. Before only the confident detections counted, the faint ones moved it: 13.2 mm with that
-# model, 1.2-33.1 mm with the fine-tunes. A model from before 2026-12-20 took 228 / 146 / 69 / 29
-# mm after one / two / three / five passes (its ankles moved by only part of a change of the
-# floor). The tolerance is the issue's target, 30 mm: a broken correction leaves the provisional
-# floor's 328 mm.
+#   one correction pass                                                       12.8 mm
+#   two passes (floor=auto)                                                   12.8 mm
+#   three                                                                     14.0 mm
+# with the model shipped since the sixth session of 2026-12-24; the one before it +3.6 mm after
+# two, two other fine-tunes +2.1 and +4.3 mm. Before only the confident detections counted, the
+# faint ones moved it: 13.2 mm with the model before, 1.2-33.1 mm with the fine-tunes. A model
+# from before 2026-12-20 took 228 / 146 / 69 / 29 mm after one / two / three / five passes (its
+# ankles moved by only part of a change of the floor). The tolerance is the issue's target, 30
+# mm: a broken correction leaves the provisional floor's 328 mm.
 FLOOR_TOLERANCE = 30.0
 
 

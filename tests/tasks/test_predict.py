@@ -699,12 +699,12 @@ def test_align_true_predicts_in_the_calibrations_own_tilted_frame(crowd, tmp_pat
     gt_cam0 = [g @ R0.T + t0 for g in gt]
     err_zup = _errors_to_gt(a["poses"], a["valid"], gt)
     err_aligned = _errors_to_gt(b["poses"], b["valid"], gt_cam0)
-    # measured over these 43 people with the packaged model shipped on 2026-12-24: 81.2 mm aligned
-    # against 74.7 mm z-up (1.087x); with the true up instead of the estimate (2.5 deg off) 75.6 mm
-    # (1.012x), so the gap is the up estimate's. Over the 5 people of `footage` the same model gave
-    # 79.0 / 75.3 and the true up 86.3 mm: yaw alone moved one person by 70 mm there. The model
-    # before 2026-12-20, seeded only by the axis-aligned query grid, felt camera 0's unrecoverable
-    # yaw: 229 against 186 mm
+    # measured over these 43 people with the packaged model of the sixth session of 2026-12-24:
+    # 73.3 mm aligned against 71.8 mm z-up (1.02x); the model before it 81.2 against 74.7 mm
+    # (1.087x), and with the true up instead of the estimate (2.5 deg off) 75.6 mm (1.012x). Over
+    # the 5 people of `footage` that model gave 79.0 / 75.3 and the true up 86.3 mm: yaw alone
+    # moved one person by 70 mm there. The model before 2026-12-20, seeded only by the
+    # axis-aligned query grid, felt camera 0's unrecoverable yaw: 229 against 186 mm
     assert err_zup < 150.0
     print(f"tilted frame: aligned {err_aligned:.1f} mm, z-up {err_zup:.1f} mm")
     assert err_aligned <= 1.1 * err_zup, (err_aligned, err_zup)

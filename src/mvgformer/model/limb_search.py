@@ -69,7 +69,7 @@ class LimbSearchSettings:
     margin: float = 0.2
     collapse: float = 150.0
     min_support: float = 0.15
-    stretch: float = 0.0
+    stretch: float = 150.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "radii", tuple(float(r) for r in self.radii))
