@@ -23,7 +23,7 @@ from mvgformer.data.synthetic.export import export_dataset
 from mvgformer.geometry import Camera, read_calibration
 from mvgformer.geometry.alignment import resolve_up
 from mvgformer.geometry.calibration import axes_meeting_point
-from mvgformer.tasks.floor import estimate_floor
+from mvgformer.tasks.floor import estimate_world
 from mvgformer.tasks.locations import repo_root
 
 SHIFT = 1234.0  # mm: the file's origin above the floor, as in the test
@@ -60,7 +60,8 @@ def main() -> None:
         print(f"passes 0 (provisional floor alone): floor error {provisional + SHIFT:+.1f} mm")
         for passes in (int(p) for p in args.passes.split(",")):
             tic = time.perf_counter()
-            floor, ankles = estimate_floor(raised, args.ckpt, str(root / "mine" / "hdImgs"), None, args.frames, passes)
+            world = estimate_world(raised, args.ckpt, str(root / "mine" / "hdImgs"), None, args.frames, passes)
+            floor, ankles = world.floor, world.ankles
             print(
                 f"passes {passes}: floor error {floor + SHIFT:+.1f} mm from {ankles} ankles "
                 f"({time.perf_counter() - tic:.0f} s)",

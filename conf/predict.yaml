@@ -45,8 +45,11 @@ align: false                # run in a z-up world with the floor at z = 0 (mvgfo
                             # (poses, capture space, pictures) is written in the calibration's own frame, with
                             # the alignment recorded (poses.npz / poses.json / summary.json)
 align_up: null              # with align: the world's up axis (+x, -y, ...); null: estimated from the cameras
-                            # (refused, asking for align_up, when they do not determine it)
+                            # (refused, asking for align_up, when they do not determine it); people: that
+                            # estimate refined by the people ckpt finds in align_frames, and the floor from
+                            # their ankles (mvgformer.tasks.floor; align_floor then stays null)
 align_floor: null           # with align: the floor's height along up in the calibration's world, mm (null: 0)
+align_frames: 0:40:4        # with align_up=people: the frames of the input the people are measured in
 input_size: null            # [W, H] network input; null: the checkpoint's training input size
 batch_size: 1
 device: cpu                 # cpu, cuda, cuda:1, ...

@@ -6,9 +6,11 @@ estimate from the cameras is what the floor is measured along."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from mvgformer.data.synthetic.export import export_dataset
 from mvgformer.geometry import read_calibration, write_calibration
+from mvgformer.tasks.calib import UsageError
 from mvgformer.tasks.calib import run as calib
 from mvgformer.tasks.locations import repo_root
 
@@ -21,7 +23,7 @@ SHIFT = 1234.0
 # 1,2,3; up estimated), the floor's error after:
 #   the provisional floor alone (1 m below the optical axes' meeting point)  328 mm
 #   one correction pass                                                       12.8 mm
-#   two passes (floor=auto)                                                   12.8 mm
+#   two passes (floor=auto)                                                    9.3 mm
 #   three                                                                     14.0 mm
 # with the model shipped since the sixth session of 2026-12-24; the one before it +3.6 mm after
 # two, two other fine-tunes +2.1 and +4.3 mm. Before only the confident detections counted, the
@@ -84,3 +86,47 @@ def provisional_floor(cameras) -> float:
         P = np.eye(3) - np.outer(axis, axis)
         A, b = A + P, b + P @ (-c.R.T @ c.t)
     return float(np.linalg.solve(A, b)[2]) - 1000.0
+
+
+def test_up_from_the_people_levels_a_tilted_world_better_than_the_cameras(tmp_path):
+    """CMU0 footage whose calibration is written in camera 0's frame (as aniposelib leaves it):
+    the cameras' orientations give up 2.5 deg off; ``up=people`` refines it with the plane the
+    people's ankles stand on and their torsos, and finds the floor with it."""
+    from mvgformer.data.arrangements import load_arrangement
+    from mvgformer.geometry.alignment import estimate_up
+
+    export_dataset(
+        "panoptic",
+        tmp_path / "footage",
+        num_frames=20,
+        seed=1000,
+        cameras=list(load_arrangement("CMU0").cameras),
+        image_size=(256, 144),
+        sequence="mine",
+        scene={"max_people": 3},
+        progress=False,
+    )
+    z_up = read_calibration(tmp_path / "footage" / "mine" / "calibration_mine.json")
+    R0, t0 = z_up[0].R, z_up[0].t
+    cam0 = [c.__class__(c.name, c.K, c.R @ R0.T, c.t - c.R @ R0.T @ t0, c.dist, c.width, c.height) for c in z_up]
+    src = write_calibration(cam0, tmp_path / "cam0.toml", "anipose")
+    true_up = R0 @ np.array([0.0, 0.0, 1.0])  # +z of the world, in camera 0's frame
+    cameras_off = np.degrees(np.arccos(estimate_up(cam0) @ true_up))
+    out = tmp_path / "aligned.toml"
+    common = [f"in={src}", "ckpt=packaged", f"input={tmp_path / 'footage' / 'mine' / 'hdImgs'}", "frames=0:20:2"]
+    with one_thread():
+        message = calib(["align", *common, f"out={out}", "up=people"])
+    assert "from the people" in message and "ankles" in message
+    aligned = read_calibration(out)
+    Q = aligned[0].R.T @ cam0[0].R  # X_aligned = Q X + d: camera 0's rotation R_aligned = R Q^T
+    people_off = np.degrees(np.arccos(np.clip((Q @ true_up)[2], -1.0, 1.0)))  # the true up against +z
+    # measured with the packaged model: 2.49 deg from the cameras, under 1 deg with the people
+    print(f"up off: cameras {cameras_off:.2f} deg, people {people_off:.2f} deg")
+    assert cameras_off > 2.0  # the test's power: the cameras alone leave it this far off
+    assert people_off < 1.5, people_off
+    # the floor at z = 0: the true floor (z = 0 of the z-up world) is a plane through camera 0's
+    # frame point t0 (the z-up origin) with normal true_up; in the aligned world its height is
+    floor_z = (Q @ t0 + (aligned[0].R.T @ (cam0[0].t - aligned[0].t)))[2]  # d = R_al^T (t - t_al)
+    assert abs(floor_z) < FLOOR_TOLERANCE, floor_z
+    with pytest.raises(UsageError, match="up=people finds the floor"):
+        calib(["align", *common, f"out={out}", "up=people", "floor=-100"])

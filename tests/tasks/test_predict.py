@@ -708,3 +708,14 @@ def test_align_true_predicts_in_the_calibrations_own_tilted_frame(crowd, tmp_pat
     assert err_zup < 150.0
     print(f"tilted frame: aligned {err_aligned:.1f} mm, z-up {err_zup:.1f} mm")
     assert err_aligned <= 1.1 * err_zup, (err_aligned, err_zup)
+    # align_up=people: up refined and the floor found by the people of every other frame (the
+    # floor not given); measured 72.5 mm (1.01x the z-up run's) with the packaged model
+    people = [*common, f"calibration={tilted}", "align=true", "align_up=people", "align_frames=0:20:2"]
+    with one_thread():
+        task.run(compose_cfg("predict", people, tmp_path / "people"))
+        with pytest.raises(SystemExit, match="align_up=people finds the floor"):
+            task.run(compose_cfg("predict", [*people, "align_floor=0"], tmp_path / "both"))
+    c = np.load(tmp_path / "people" / "poses.npz")
+    err_people = _errors_to_gt(c["poses"], c["valid"], gt_cam0)
+    print(f"tilted frame, up from the people: {err_people:.1f} mm")
+    assert err_people <= 1.1 * err_zup, (err_people, err_zup)

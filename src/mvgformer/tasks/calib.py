@@ -23,7 +23,9 @@ Arguments are ``key=value``:
 - ``rename``: new names for the kept cameras, comma-separated, same count;
 - ``up``: align: the world's up axis (``+x``, ``-y``, ...; default: estimated from the cameras,
   which are taken to be mounted upright with little roll, looking level or down; when they do
-  not determine it, ``align`` refuses and asks for ``up=``);
+  not determine it, ``align`` refuses and asks for ``up=``), or ``people``: the cameras' estimate
+  refined by the people a checkpoint finds in the footage (the plane their ankles stand on and
+  their torsos; needs ``ckpt=`` and ``input=`` and finds the floor with them, ``floor=auto``);
 - ``floor``: align: the floor's height along up in the input's world (mm), a text / ``.npy``
   file of 3D floor points (x y z per row, mm), or ``auto``: one ankle height below the ankles of
   the people a checkpoint (``ckpt=``, e.g. ``packaged``) finds in the footage ``input=`` (frames
@@ -171,26 +173,42 @@ def run(argv: Sequence[str]) -> str:
         raise UsageError(f"out={args['out']}: give format=... ({', '.join(FORMATS)}); the name does not tell")
     note = ""
     if command == "align":
+        from_people = args.get("up") == "people"
+        if from_people and args.get("floor", "auto") != "auto":
+            raise UsageError("align: up=people finds the floor from the people too; leave floor= out (or floor=auto)")
         try:
-            given = parse_up(args["up"]) if "up" in args else None
+            given = parse_up(args["up"]) if "up" in args and not from_people else None
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         up, estimate = resolve_up(cameras, given, args["in"], "up")  # ambiguous: an error asking for up=
-        if args.get("floor") == "auto":
-            from .floor import estimate_floor
+        if from_people:
+            from .floor import estimate_world
+
+            if "ckpt" not in args or "input" not in args:
+                raise UsageError("align: up=people needs ckpt=CHECKPOINT and input=FOOTAGE")
+            world = estimate_world(
+                cameras, args["ckpt"], args["input"], up, args.get("frames", "0:40:4"), where=args["in"], refine_up=True
+            )
+            up, floor = world.up, world.floor
+            note_floor = f", from {world.ankles} ankles"
+            how = "from the people" if world.up_from_people else "from the cameras (the people did not measure it)"
+            source = f"up {np.round(up, 4).tolist()} {how}, {world.up_moved_deg:.2f} deg from the cameras' estimate"
+        elif args.get("floor") == "auto":
+            from .floor import estimate_world
 
             if "ckpt" not in args or "input" not in args:
                 raise UsageError("align: floor=auto needs ckpt=CHECKPOINT and input=FOOTAGE")
-            floor, ankles = estimate_floor(cameras, args["ckpt"], args["input"], up, args.get("frames", "0:40:4"))
-            note_floor = f", from {ankles} ankles"
+            world = estimate_world(cameras, args["ckpt"], args["input"], up, args.get("frames", "0:40:4"))
+            floor, note_floor = world.floor, f", from {world.ankles} ankles"
         else:
             floor, note_floor = floor_argument(args.get("floor")), ""
         cameras, alignment = align_cameras(cameras, up, floor)
-        source = (
-            f"up={args['up']}"
-            if estimate is None
-            else f"up {np.round(up, 3).tolist()} from the cameras, uncertain by {estimate.uncertainty_deg:.1f} deg"
-        )
+        if not from_people:
+            source = (
+                f"up={args['up']}"
+                if estimate is None
+                else f"up {np.round(up, 3).tolist()} from the cameras, uncertain by {estimate.uncertainty_deg:.1f} deg"
+            )
         note = (
             f" (world turned by {alignment.turned_degrees():.1f} deg, {source}; "
             f"floor moved by {alignment.d[2]:+.1f} mm{note_floor})"

@@ -218,12 +218,36 @@ def world_of(cameras: List[Camera], cfg: DictConfig) -> Tuple[List[Camera], Opti
             log.warning(warning)
         return cameras, None
     up = cfg.get("align_up")
+    floor = cfg.get("align_floor")
+    from_people = str(up) == "people"
+    if from_people and floor is not None:
+        raise PredictError("align_up=people finds the floor from the people too; leave align_floor=null")
     try:
-        up = parse_up(str(up)) if up else None
+        up = parse_up(str(up)) if up and not from_people else None
     except ValueError as exc:
         raise PredictError(f"align_up: {exc}") from None
-    floor = cfg.get("align_floor")
     try:
+        if from_people:
+            from .floor import estimate_world
+
+            world = estimate_world(
+                cameras,
+                str(cfg.ckpt),
+                str(cfg.input),
+                None,
+                str(cfg.get("align_frames") or "0:40:4"),
+                where=str(cfg.calibration),
+                refine_up=True,
+            )
+            log.info(
+                "align_up=people: up %s (%s, %.2f deg from the cameras' estimate), floor %.1f mm, from %d ankles",
+                np.round(world.up, 4).tolist(),
+                "from the people" if world.up_from_people else "the cameras'",
+                world.up_moved_deg,
+                world.floor,
+                world.ankles,
+            )
+            up, floor = world.up, world.floor
         aligned, alignment = align_cameras(
             cameras, up, None if floor is None else float(floor), str(cfg.calibration), "align_up"
         )
