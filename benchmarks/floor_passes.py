@@ -25,6 +25,7 @@ from mvgformer.geometry.alignment import resolve_up
 from mvgformer.geometry.calibration import axes_meeting_point
 from mvgformer.tasks.floor import estimate_world
 from mvgformer.tasks.locations import repo_root
+from mvgformer.tasks.predict import predict
 
 SHIFT = 1234.0  # mm: the file's origin above the floor, as in the test
 
@@ -60,7 +61,7 @@ def main() -> None:
         print(f"passes 0 (provisional floor alone): floor error {provisional + SHIFT:+.1f} mm")
         for passes in (int(p) for p in args.passes.split(",")):
             tic = time.perf_counter()
-            world = estimate_world(raised, args.ckpt, str(root / "mine" / "hdImgs"), None, args.frames, passes)
+            world = estimate_world(predict, raised, args.ckpt, str(root / "mine" / "hdImgs"), None, args.frames, passes)
             floor, ankles = world.floor, world.ankles
             print(
                 f"passes {passes}: floor error {floor + SHIFT:+.1f} mm from {ankles} ankles "

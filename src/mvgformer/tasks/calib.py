@@ -183,11 +183,19 @@ def run(argv: Sequence[str]) -> str:
         up, estimate = resolve_up(cameras, given, args["in"], "up")  # ambiguous: an error asking for up=
         if from_people:
             from .floor import estimate_world
+            from .predict import predict
 
             if "ckpt" not in args or "input" not in args:
                 raise UsageError("align: up=people needs ckpt=CHECKPOINT and input=FOOTAGE")
             world = estimate_world(
-                cameras, args["ckpt"], args["input"], up, args.get("frames", "0:40:4"), where=args["in"], refine_up=True
+                predict,
+                cameras,
+                args["ckpt"],
+                args["input"],
+                up,
+                args.get("frames", "0:40:4"),
+                where=args["in"],
+                refine_up=True,
             )
             up, floor = world.up, world.floor
             note_floor = f", from {world.ankles} ankles"
@@ -195,10 +203,11 @@ def run(argv: Sequence[str]) -> str:
             source = f"up {np.round(up, 4).tolist()} {how}, {world.up_moved_deg:.2f} deg from the cameras' estimate"
         elif args.get("floor") == "auto":
             from .floor import estimate_world
+            from .predict import predict
 
             if "ckpt" not in args or "input" not in args:
                 raise UsageError("align: floor=auto needs ckpt=CHECKPOINT and input=FOOTAGE")
-            world = estimate_world(cameras, args["ckpt"], args["input"], up, args.get("frames", "0:40:4"))
+            world = estimate_world(predict, cameras, args["ckpt"], args["input"], up, args.get("frames", "0:40:4"))
             floor, note_floor = world.floor, f", from {world.ankles} ankles"
         else:
             floor, note_floor = floor_argument(args.get("floor")), ""

@@ -34,10 +34,10 @@ import logging
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
 from ..geometry import Camera, write_calibration
 from ..geometry.alignment import resolve_up, snap_to_axis, world_alignment
@@ -106,11 +106,16 @@ def people_up(people: np.ndarray) -> Optional[np.ndarray]:
     return up / np.linalg.norm(up)
 
 
-def _detections(cameras: Sequence[Camera], ckpt: str, footage: str, frames: str, work: Path) -> np.ndarray:
+#: ``mvgformer.tasks.predict.predict``'s signature: (config, output folder); passed in by the callers
+#: (calib, predict) so that this module, which predict uses, does not import it
+Predictor = Callable[[DictConfig, Path], Any]
+
+
+def _detections(
+    predict: Predictor, cameras: Sequence[Camera], ckpt: str, footage: str, frames: str, work: Path
+) -> np.ndarray:
     """The :func:`confident` detections (M, J, 4) of ``ckpt`` in ``frames`` of ``footage``, in the
     world of ``cameras``."""
-    from .predict import predict
-
     calibration = write_calibration(list(cameras), work / "calibration.toml", "anipose")
     cfg = OmegaConf.create(
         {
@@ -145,6 +150,7 @@ class PeopleWorld:
 
 
 def estimate_world(
+    predict: Predictor,
     cameras: Sequence[Camera],
     ckpt: str,
     footage: str,
@@ -155,8 +161,9 @@ def estimate_world(
     refine_up: bool = False,
 ) -> PeopleWorld:
     """The floor (and with ``refine_up`` up) from ``passes`` runs of ``ckpt`` over ``frames`` of
-    ``footage`` (module doc). ``up`` None: estimated from the cameras (an error naming ``where``
-    when they do not determine it); it is where ``refine_up`` starts."""
+    ``footage`` through ``predict`` (:func:`mvgformer.tasks.predict.predict`; module doc). ``up``
+    None: estimated from the cameras (an error naming ``where`` when they do not determine it); it
+    is where ``refine_up`` starts."""
     up, _ = resolve_up(cameras, up, where, "up")
     start = up
     floor = float(axes_meeting_point(cameras) @ up) - 1000.0
@@ -165,7 +172,7 @@ def estimate_world(
         for k in range(int(passes)):
             alignment = world_alignment(cameras, up, floor)
             aligned = [alignment.camera(c) for c in cameras]
-            people = _detections(aligned, ckpt, footage, frames, Path(tmp) / f"pass{k}")  # (M, J, 4) aligned
+            people = _detections(predict, aligned, ckpt, footage, frames, Path(tmp) / f"pass{k}")  # (M, J, 4) aligned
             if len(people) == 0:
                 raise FloorError(
                     f"floor=auto: {ckpt} found nobody in frames {frames} of {footage}; give floor=HEIGHT or frames="

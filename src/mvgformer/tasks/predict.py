@@ -231,6 +231,7 @@ def world_of(cameras: List[Camera], cfg: DictConfig) -> Tuple[List[Camera], Opti
             from .floor import estimate_world
 
             world = estimate_world(
+                predict,
                 cameras,
                 str(cfg.ckpt),
                 str(cfg.input),
