@@ -11,5 +11,5 @@ hydra:
   mode: MULTIRUN
   sweeper:
     params:
-      lever: ref,published_decoder,grid,learned_weights,no_step,no_search,score_only,quality_step,heat_only,heat_gated
+      lever: ref,published_decoder,grid,learned_weights,no_step,no_search,no_stretch,score_only,quality_step,heat_only,heat_gated
 sweep_name: decoder
