@@ -18,7 +18,10 @@ Then AP100 as evaluated (PoseAP over the ranked detections), with the detections
 their true error (an oracle ranking of the same detections: what the classifier's scores cost in
 the ranking), and with each detection replaced by the most accurate candidate NMS counted as its
 duplicate (an oracle pick inside the NMS groups, kept at its detection's score: what the scores
-cost in NMS, which keeps the highest-scoring member of a group).
+cost in NMS, which keeps the highest-scoring member of a group). That pick draws from every
+candidate NMS's rule calls close to the detection, also from other groups, so it bounds the loss
+from above; "oracle member of each NMS group" picks within the groups NMS actually forms (each
+group's most accurate member, at the group's score): what a better choice inside them could give.
 """
 
 from __future__ import annotations
@@ -31,12 +34,33 @@ import torch
 from _testset import add_rig_arguments, diagnosed_module, person_errors, print_share_table, rig_frames
 from mvgformer.data.collate import collate_samples
 from mvgformer.metrics import PoseAP
-from mvgformer.model.nms import nearby, postprocess
+from mvgformer.model.nms import nearby, nms_groups, postprocess
 
 
 def nearest(errors: torch.Tensor, num_persons: int) -> List[float]:
     """Per true person, the error of its nearest pose in ``errors`` (N, P); 1e9 when N = 0."""
     return (errors.min(0).values if errors.shape[0] else torch.full((num_persons,), 1e9)).tolist()
+
+
+def group_oracle(last, cand: torch.Tensor, post: Dict, gt: torch.Tensor, vis: torch.Tensor, K: int):
+    """Detections (1, K, J, 3), scores (1, K), valid (1, K): the groups NMS forms over the
+    candidates ``cand`` (Q,) of sample 0, each reported by its member nearest a true person, at
+    the group's top score (ranked by it)."""
+    J = last.poses_3d.shape[2]
+    poses, scores = last.poses_3d.new_zeros(1, K, J, 3), last.scores.new_zeros(1, K)
+    valid = torch.zeros(1, K, dtype=torch.bool)
+    idx = torch.nonzero(cand).flatten()
+    if idx.numel() == 0:
+        return poses, scores, valid
+    rank = (last.scores if last.rank_scores is None else last.rank_scores)[0, idx]  # (C,) what NMS reads
+    cp = last.poses_3d[0, idx]  # (C, J, 3)
+    err = person_errors(cp, gt, vis).min(1).values  # (C,)
+    groups = nms_groups(cp, rank, post["dist_thr"], post["num_nearby_joints"]) if post["nms"] else []
+    groups = groups or [(i, [i]) for i in range(len(idx))]
+    picked = sorted(((float(rank[top]), members[int(err[members].argmin())]) for top, members in groups), reverse=True)
+    for k, (score, member) in enumerate(picked[:K]):
+        poses[0, k], scores[0, k], valid[0, k] = cp[member], score, True
+    return poses, scores, valid
 
 
 def main() -> None:
@@ -66,7 +90,7 @@ def main() -> None:
         names.append(f"the last step ({net.final_step}), all queries")
     names += ["all queries", "active", "above threshold", "detections"]
     stages: Dict[str, List[float]] = {k: [] for k in names}
-    ap_eval, ap_oracle, ap_pick = PoseAP(), PoseAP(), PoseAP()
+    ap_eval, ap_oracle, ap_pick, ap_group = PoseAP(), PoseAP(), PoseAP(), PoseAP()
     n_det, n_dup = 0, 0
     with torch.no_grad():
         for i in range(len(ds)):
@@ -110,14 +134,16 @@ def main() -> None:
                 ce = person_errors(cp, gt, vis).min(1).values  # (C,)
                 picked[0, :n] = cp[ce[None].expand(n, -1).masked_fill(~close, float("inf")).argmin(1)]
             ap_pick.update(picked, s, v, *args, frame_ids=b["frame_index"])
+            ap_group.update(*group_oracle(last, cand, post, gt, vis, p.shape[1]), *args, frame_ids=b["frame_index"])
     print(
         f"{a.ckpt}: {a.frames} frames, filter_threshold {net.filter_threshold}, "
         f"score_threshold {post['score_threshold']}, nms {post['nms']}, nms_keep {post['nms_keep']}\n"
     )
     print_share_table("stage: the people with a pose", stages)
-    m, o, k = ap_eval.compute(), ap_oracle.compute(), ap_pick.compute()
+    m, o, k, g = ap_eval.compute(), ap_oracle.compute(), ap_pick.compute(), ap_group.compute()
     print("\n| detections | AP100 | recall100 | mAP | MPJPE (mm) |\n|---|---|---|---|---|")
-    for name, r in (("as evaluated", m), ("oracle ranking", o), ("oracle pick in the NMS groups", k)):
+    rows = (("as evaluated", m), ("oracle ranking", o), ("oracle pick in the NMS groups", k))
+    for name, r in (*rows, ("oracle member of each NMS group", g)):
         print(
             f"| {name} | {float(r['ap100']):.3f} | {float(r['recall100']):.3f} | {float(r['map']):.3f} | "
             f"{float(r['mpjpe']):.1f} |"
