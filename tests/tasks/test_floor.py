@@ -1,13 +1,19 @@
-"""Which detections ``floor=auto`` reads its ankles from (:func:`mvgformer.tasks.floor.confident_ankles`)."""
+"""Which detections ``floor=auto`` reads its ankles from (:func:`mvgformer.tasks.floor.confident`), and
+up from people standing on a floor (:func:`mvgformer.tasks.floor.people_up`)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from mvgformer.geometry.joints import PANOPTIC15
-from mvgformer.tasks.floor import confident_ankles
+from mvgformer.tasks.floor import confident
 
 L_ANKLE, R_ANKLE = PANOPTIC15.joints.index("l_ankle"), PANOPTIC15.joints.index("r_ankle")
+
+
+def confident_ankles(people: np.ndarray) -> np.ndarray:
+    """(2M,) ankle heights of the detections :func:`confident` keeps."""
+    return confident(people)[:, [L_ANKLE, R_ANKLE], 2].ravel()
 
 
 def person(left: float, right: float, score: float) -> np.ndarray:

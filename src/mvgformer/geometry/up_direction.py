@@ -168,7 +168,8 @@ def _roll_scale(d: np.ndarray, sigma: float, prior: float) -> float:
     return float(np.clip(math.sqrt(var), *np.radians(ROLL_BOUNDS_DEG)))
 
 
-def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def angle_degrees(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angles (degrees) between unit vectors: ``a`` (..., 3) against ``b`` (3,)."""
     return np.degrees(np.arccos(np.clip(a @ b, -1.0, 1.0)))
 
 
@@ -193,7 +194,7 @@ def up_estimate(cameras: Sequence[Camera]) -> UpEstimate:
     best_cost = float(robust_cost(d[None], sigma)[0])
     region = points[costs <= best_cost + REGION_DELTA]
     spacing = math.degrees(math.sqrt(4.0 * math.pi / GRID_SIZE))
-    uncertainty = float(_angle(region, best).max()) if len(region) else 0.0
+    uncertainty = float(angle_degrees(region, best).max()) if len(region) else 0.0
     uncertainty = max(uncertainty, 0.1) + (0.5 * spacing if uncertainty > 4.0 else 0.0)
     ambiguous = uncertainty > AMBIGUOUS_DEG
     outliers = tuple(c.name for c, ok in zip(cameras, inlier) if not ok)
@@ -211,11 +212,11 @@ def _reason(cameras: Sequence[Camera], inlier: np.ndarray, region: np.ndarray, b
     x = np.stack([c.R[0] for c, ok in zip(cameras, inlier) if ok] or [cameras[0].R[0]])
     x = x * np.sign(x @ x[0])[:, None]  # x and -x are the same constraint
     mean = x.mean(0) / np.linalg.norm(x.mean(0))
-    if float(_angle(x, mean).max()) < PARALLEL_DEG:
+    if float(angle_degrees(x, mean).max()) < PARALLEL_DEG:
         return (
             "the cameras are (nearly) parallel: their x axes agree, so up is only known to lie in the "
             "plane perpendicular to them, somewhere between their image-up and their viewing directions"
         )
-    if float(_angle(region, best).max()) > 90.0:
+    if float(angle_degrees(region, best).max()) > 90.0:
         return "the cameras disagree on which way is up (some look rolled or upside down against the others)"
     return "the cameras' orientations disagree or leave up poorly determined"

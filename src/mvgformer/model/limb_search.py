@@ -151,7 +151,9 @@ def search_limbs(
         mirror = index([MIRROR[c] for _, c in stage])  # (K,)
         mirror_parent = index([("r" if p[0] == "l" else "l") + p[1:] for p, _ in stage])  # (K,)
         K = child.numel()
-        at_child, at_parent, at_mirror = ((queries + i).reshape(-1) for i in (child, parent, mirror))  # (Q * K,)
+        at_child, at_parent, at_mirror, at_mirror_parent = (
+            (queries + i).reshape(-1) for i in (child, parent, mirror, mirror_parent)
+        )  # (Q * K,) each
         current, other = flat[:, at_child], flat[:, at_mirror]  # (B, Q * K, 3) before this stage moves any
         child_of = child.repeat(Q).expand(B, -1)  # (B, Q * K) the joint of each searched point
         own = support(current, child_of)  # (B, Q * K)
@@ -163,7 +165,7 @@ def search_limbs(
         stretched = torch.zeros_like(lone)  # a limb longer than its mirror by more than `stretch`
         if settings.stretch > 0:
             length = (current - flat[:, at_parent]).norm(dim=-1)  # (B, Q * K)
-            mirror_length = (other - flat[:, (queries + mirror_parent).reshape(-1)]).norm(dim=-1)
+            mirror_length = (other - flat[:, at_mirror_parent]).norm(dim=-1)
             stretched = length > mirror_length + settings.stretch
         eligible = lone | lost | stretched  # (B, Q * K): only these read candidates
         if active is not None:  # only the active queries' joints

@@ -181,43 +181,29 @@ def run(argv: Sequence[str]) -> str:
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         up, estimate = resolve_up(cameras, given, args["in"], "up")  # ambiguous: an error asking for up=
-        if from_people:
+        if from_people or args.get("floor") == "auto":
             from .floor import estimate_world
             from .predict import predict
 
             if "ckpt" not in args or "input" not in args:
-                raise UsageError("align: up=people needs ckpt=CHECKPOINT and input=FOOTAGE")
+                what = "up=people" if from_people else "floor=auto"
+                raise UsageError(f"align: {what} needs ckpt=CHECKPOINT and input=FOOTAGE")
+            frames = args.get("frames", "0:40:4")
             world = estimate_world(
-                predict,
-                cameras,
-                args["ckpt"],
-                args["input"],
-                up,
-                args.get("frames", "0:40:4"),
-                where=args["in"],
-                refine_up=True,
+                predict, cameras, args["ckpt"], args["input"], up, frames, where=args["in"], refine_up=from_people
             )
-            up, floor = world.up, world.floor
-            note_floor = f", from {world.ankles} ankles"
-            how = "from the people" if world.up_from_people else "from the cameras (the people did not measure it)"
-            source = f"up {np.round(up, 4).tolist()} {how}, {world.up_moved_deg:.2f} deg from the cameras' estimate"
-        elif args.get("floor") == "auto":
-            from .floor import estimate_world
-            from .predict import predict
-
-            if "ckpt" not in args or "input" not in args:
-                raise UsageError("align: floor=auto needs ckpt=CHECKPOINT and input=FOOTAGE")
-            world = estimate_world(predict, cameras, args["ckpt"], args["input"], up, args.get("frames", "0:40:4"))
             floor, note_floor = world.floor, f", from {world.ankles} ankles"
         else:
             floor, note_floor = floor_argument(args.get("floor")), ""
+        if from_people:
+            up = world.up
+            how = "from the people" if world.up_from_people else "from the cameras (the people did not measure it)"
+            source = f"up {np.round(up, 4).tolist()} {how}, {world.up_moved_deg:.2f} deg from the cameras' estimate"
+        elif estimate is None:
+            source = f"up={args['up']}"
+        else:
+            source = f"up {np.round(up, 3).tolist()} from the cameras, uncertain by {estimate.uncertainty_deg:.1f} deg"
         cameras, alignment = align_cameras(cameras, up, floor)
-        if not from_people:
-            source = (
-                f"up={args['up']}"
-                if estimate is None
-                else f"up {np.round(up, 3).tolist()} from the cameras, uncertain by {estimate.uncertainty_deg:.1f} deg"
-            )
         note = (
             f" (world turned by {alignment.turned_degrees():.1f} deg, {source}; "
             f"floor moved by {alignment.d[2]:+.1f} mm{note_floor})"

@@ -43,6 +43,7 @@ from ..geometry import Camera, write_calibration
 from ..geometry.alignment import resolve_up, snap_to_axis, world_alignment
 from ..geometry.calibration import axes_meeting_point
 from ..geometry.joints import PANOPTIC15
+from ..geometry.up_direction import angle_degrees
 
 log = logging.getLogger(__name__)
 
@@ -67,11 +68,6 @@ def confident(people: np.ndarray) -> np.ndarray:
         return people
     scores = people[:, 0, 3]  # (N,)
     return people[scores >= MIN_RELATIVE_SCORE * scores.max()]
-
-
-def confident_ankles(people: np.ndarray) -> np.ndarray:
-    """Heights (z, mm) of the ankles of :func:`confident` detections of ``people`` (N, J, 4); (2M,)."""
-    return confident(people)[:, list(ANKLES), 2].ravel()
 
 
 def people_up(people: np.ndarray) -> Optional[np.ndarray]:
@@ -193,7 +189,7 @@ def estimate_world(
                     )
                 else:
                     candidate = snap_to_axis(alignment.Q.T @ measured, AXIS_DEG)  # back in the cameras' world
-                    moved = float(np.degrees(np.arccos(np.clip(candidate @ start, -1.0, 1.0))))
+                    moved = float(angle_degrees(candidate, start))
                     if moved > MAX_UP_CHANGE_DEG:
                         log.warning(
                             "up=people: the people's up is %.1f deg from the cameras' (more than %.0f); kept the "
@@ -209,5 +205,4 @@ def estimate_world(
             log.info(
                 "floor=auto pass %d: %d ankles, floor at %.1f mm along up %s", k + 1, count, floor, np.round(up, 4)
             )
-    moved = float(np.degrees(np.arccos(np.clip(up @ start, -1.0, 1.0))))
-    return PeopleWorld(floor, up, count, from_people, moved)
+    return PeopleWorld(floor, up, count, from_people, float(angle_degrees(up, start)))
