@@ -6,12 +6,17 @@ them, and the decoder layer by layer, on unseen synthetic frames (the test set's
 
 Prints (1) the 2D error of the heatmap maximum within 3 heatmap pixels of each true joint,
 for joints visible in the view (on their person's pixels) and occluded ones; (2) the MPJPE per
-person of a confidence-weighted triangulation of those maxima with the true association (an
-upper bound for anything built on these heatmaps); (3) per decoder layer, the MPJPE of the
-queries assigned to each person (KNN, as in training) and of the best active query, and for the
-assigned queries' visible joints the 2D error of the layer's reference point (the projection of
-its input 3D joint) and of its refined 2D joint, and the mean view confidence of visible and of
-not-visible joints (uniform: 1 / V); (4) the learning-free proposals' own recall (the share of the
+person of a confidence-weighted triangulation of those maxima with the true association, from
+every view the joint projects into, occluded or not (a reference, not a bound: on three-camera
+rigs an occluded view's maximum can pull it off, and the decoder does better there); (1b) how
+many views see each joint on its own pixels: a joint seen by fewer than two has no triangulation
+from visible evidence, whatever reads it; (3) per decoder layer, the MPJPE of the queries
+assigned to each person (KNN, as in training) and of the best active query, and for the assigned
+queries' visible joints (on their person's pixels) the 2D error of the layer's reference point
+(the projection of its input 3D joint) and of its refined 2D joint, and the mean view confidence
+of joints visible in the view (on their person's pixels), occluded in it (in the image, on
+another person's or the background's pixels) and outside it (uniform: 1 / V); (4) the
+learning-free proposals' own recall (the share of the
 people with a proposal within 100 / 300 mm: what ``query_init=proposals`` starts from).
 
 With ``--gt-noise SIGMA`` the decoder starts from the true poses plus N(0, SIGMA) mm noise instead
@@ -34,6 +39,11 @@ from mvgformer.model import assign
 from mvgformer.model.queries import grid_anchors, noisy_gt_anchors
 
 
+def _mean(values: list) -> str:
+    """The mean to three digits and the count, or "n/a" for none."""
+    return f"{np.mean(values):.3f} (n={len(values)})" if values else "n/a (n=0)"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("ckpt")
@@ -47,11 +57,14 @@ def main() -> None:
     W, H = ds.input_size
     bb = module.net.backbone
     e_vis, e_occ, oracle = [], [], []
+    seen_by = []  # per person, (J,) the number of views each joint is visible in (on its own pixels)
     layers = module.net.N
     pair_err = [[] for _ in range(layers)]
     best_err = [[] for _ in range(layers)]
     final_err = []  # the final step's best active query per person (with --final-step peaks)
-    ref_2d, uv_2d, conf_vis, conf_hid = ([[] for _ in range(layers)] for _ in range(4))
+    # conf_vis: in the view and on its person's pixels; conf_occ: in the view, on another person's
+    # or the background's pixels; conf_out: not in the view (behind it, outside the image)
+    ref_2d, uv_2d, conf_vis, conf_occ, conf_out = ([[] for _ in range(layers)] for _ in range(5))
     captured = []
     proposal_err = []  # per person, the nearest proposal's MPJPE (mm)
     noise = torch.Generator().manual_seed(0)
@@ -69,6 +82,7 @@ def main() -> None:
             P = int(s["person_valid"].sum())
             uv = torch.zeros(1, V, P * J, 2)
             wt = torch.zeros(1, V, P * J)
+            seen = torch.zeros(P, J, dtype=torch.long)
             for v, p, j in s["joints_2d_vis"][:, :P].nonzero().tolist():
                 g = s["poses_2d"][v, p, j]
                 cx, cy = [int(round(c)) for c in ((g + 0.5) / st - 0.5).tolist()]
@@ -79,8 +93,11 @@ def main() -> None:
                 yy, xx = divmod(int(win.argmax()), win.shape[1])
                 pred = torch.tensor([(xx + x0 + 0.5) * st - 0.5, (yy + y0 + 0.5) * st - 0.5])
                 gx, gy = min(max(int(g[0]), 0), W - 1), min(max(int(g[1]), 0), H - 1)
-                (e_vis if labels[v, gy, gx] == p + 1 else e_occ).append(float((pred - g).norm()))
+                visible = bool(labels[v, gy, gx] == p + 1)
+                seen[p, j] += int(visible)
+                (e_vis if visible else e_occ).append(float((pred - g).norm()))
                 uv[0, v, p * J + j], wt[0, v, p * J + j] = pred, max(float(win.max()), 1e-3)
+            seen_by += list(seen)
             X, _ = triangulate_from_views(uv, wt, {k: s[k][None] for k in CAMERA_KEYS})
             oracle += (X[0] - s["poses_3d"][:P].reshape(-1, 3)).norm(dim=-1).view(P, J).mean(1).tolist()
             b = collate_samples([s])
@@ -101,17 +118,23 @@ def main() -> None:
             person = out.pair_person[0]
             gt2, vis2 = b["poses_2d"][0][:, person], b["joints_2d_vis"][0][:, person]  # (V, R, J, 2), (V, R, J)
             V, R, J = vis2.shape
+            px = gt2[..., 0].long().clamp(0, W - 1)  # (V, R, J)
+            py = gt2[..., 1].long().clamp(0, H - 1)
+            lab = torch.as_tensor(labels).long()[torch.arange(V)[:, None, None], py, px]  # (V, R, J)
+            own = vis2 & (lab == (person + 1)[None, :, None])
+            hid = vis2 & ~own
             cams = {k: b[k] for k in CAMERA_KEYS}
             net_px = torch.tensor([float(W), float(H)])
             prev = anchors[0][out.pair_query[0]]  # (R, J, 3) the first layer's input
             for l, lo in enumerate(out.layers):
                 pair_err[l] += (lo.pair_poses_3d[0] - gt[person]).norm(dim=-1).mean(-1).tolist()
                 r, _ = project_to_views(prev.reshape(1, R * J, 3), cams, (W, H))  # (1, V, R*J, 2) in [0, 1]
-                ref_2d[l] += (r[0].view(V, R, J, 2) * net_px - gt2).norm(dim=-1)[vis2].tolist()
-                uv_2d[l] += (lo.pair_poses_2d[0] - gt2).norm(dim=-1)[vis2].tolist()
+                ref_2d[l] += (r[0].view(V, R, J, 2) * net_px - gt2).norm(dim=-1)[own].tolist()
+                uv_2d[l] += (lo.pair_poses_2d[0] - gt2).norm(dim=-1)[own].tolist()
                 conf = captured[l].conf[0].view(V, R, J)
-                conf_vis[l] += conf[vis2].tolist()
-                conf_hid[l] += conf[~vis2].tolist()
+                conf_vis[l] += conf[own].tolist()
+                conf_occ[l] += conf[hid].tolist()
+                conf_out[l] += conf[~vis2].tolist()
                 prev = lo.pair_poses_3d[0]
             for l, lo in enumerate(module.net(b).layers):
                 poses = lo.poses_3d[0][lo.active[0]]
@@ -126,6 +149,12 @@ def main() -> None:
         f"oracle triangulation of the heatmap maxima: MPJPE per person median {np.median(orc):.1f} mm, "
         f"mean {np.mean(orc):.1f} mm, < 100 mm {np.mean(orc < 100):.2f}"
     )
+    sb = torch.stack(seen_by).numpy()  # (people, J)
+    print(
+        f"views that see each joint (on its own pixels): joints seen by >= 2 views {np.mean(sb >= 2):.2f}, "
+        f"by 1 {np.mean(sb == 1):.2f}, by none {np.mean(sb == 0):.2f}; people with every joint seen by >= 2 views "
+        f"{np.mean((sb >= 2).all(1)):.2f}, with at most 2 joints seen by fewer {np.mean((sb < 2).sum(1) <= 2):.2f}"
+    )
     pe = np.array(proposal_err)
     print(
         f"proposals (learning-free): people with one within 100 mm {np.mean(pe < 100):.2f}, within 300 mm "
@@ -136,7 +165,8 @@ def main() -> None:
             f"layer {l + 1}: assigned (KNN) queries median {np.median(pair_err[l]):.1f} mm; "
             f"best active query per person median {np.median(best_err[l]):.1f} mm; visible joints in 2D: "
             f"reference {np.median(ref_2d[l]):.1f} px -> refined {np.median(uv_2d[l]):.1f} px (median); "
-            f"view confidence visible {np.mean(conf_vis[l]):.3f}, not visible {np.mean(conf_hid[l]):.3f}"
+            f"view confidence visible {_mean(conf_vis[l])}, occluded {_mean(conf_occ[l])}, "
+            f"outside the view {_mean(conf_out[l])}"
         )
     if final_err:
         fe = np.array(final_err)
