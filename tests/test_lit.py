@@ -34,7 +34,7 @@ def _frames(num_frames, size=(160, 96), rig="panoptic", cameras=CMU0, **kw):
         num_frames=num_frames,
         seed=0,
         input_size=size,
-        scene={"max_people": 2},
+        scene=kw.pop("scene", {"max_people": 2}),
         space=kw.pop("space", SPACE),
         **kw,
     )
@@ -411,3 +411,30 @@ def test_quality_from_step_needs_the_step():
         MVGFormerModule(NET, loss={"ce_target": "quality", "quality_from": "step"})
     with pytest.raises(OptionsError, match="model.loss.quality_from"):
         MVGFormerModule(NET, loss={"quality_from": "peaks"})
+
+
+def test_the_view_term_moves_the_fusions_weight_onto_the_views_that_see_the_joints():
+    """Steps on the view term alone, on occlusion-labelled frames, move the last layer's
+    triangulation weight onto the views that see the joints: the term (-log of that weight)
+    drops, and a real fit with every term logs it."""
+    L.seed_everything(0)
+    ds = _frames(2, size=(128, 64), occlusion_labels=True, scene={"max_people": 4})
+    batch = collate_samples([ds[0], ds[1]])
+    loss = {"weights": {"loss_3d": 0.0, "loss_2d": 0.0, "loss_ce": 0.0, "loss_view": 1.0}}
+    m = MVGFormerModule(NET, assignment={"k": 2}, loss=loss)
+    logged = {}
+    m.log = lambda *a, **k: None
+    m.log_dict = lambda d, **k: logged.update({k2: float(v) for k2, v in d.items()})
+    opt = torch.optim.Adam(m.parameters(), lr=3e-3)
+    terms = []
+    for _ in range(12):
+        opt.zero_grad()
+        m.training_step(batch, 0).backward()
+        terms.append(logged["train/loss_view"])
+        opt.step()
+    assert terms[0] > 0.02  # the untrained fusion puts weight on views that do not see the joints
+    assert terms[-1] < 0.8 * terms[0], terms
+    fit = MVGFormerModule(NET, assignment={"k": 2}, loss={"weights": {"loss_view": 2.0}})
+    trainer = _trainer(max_steps=3, limit_val_batches=0)
+    trainer.fit(fit, DataLoader(ds, batch_size=2, collate_fn=collate_samples))
+    assert np.isfinite(float(trainer.callback_metrics["train/loss_view"]))

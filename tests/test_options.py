@@ -49,7 +49,7 @@ def test_adamw_keeps_a_weight_decay_of_zero():
 
 def test_the_defaults_are_the_published_settings_and_partial_groups_keep_them():
     module = MVGFormerModule(net=NET, loss={"weights": {"loss_3d": 0.5}})
-    assert module.loss_cfg["weights"] == {"loss_3d": 0.5, "loss_2d": 5.0, "loss_ce": 2.0}
+    assert module.loss_cfg["weights"] == {"loss_3d": 0.5, "loss_2d": 5.0, "loss_ce": 2.0, "loss_view": 0.0}
     assert module.assign_cfg == {"method": "knn", "k": 5}
     assert (module.optim_cfg["optimizer"], module.optim_cfg["lr"], module.optim_cfg["milestones"]) == (
         "adam",
@@ -57,5 +57,5 @@ def test_the_defaults_are_the_published_settings_and_partial_groups_keep_them():
         [40],
     )
     assert module.post_cfg == PostprocessOptions().as_dict() and module.post_cfg["score_threshold"] == 0.1
-    assert LossOptions.parse(None).weights == {"loss_3d": 5.0, "loss_2d": 5.0, "loss_ce": 2.0}
+    assert LossOptions.parse(None).weights == {"loss_3d": 5.0, "loss_2d": 5.0, "loss_ce": 2.0, "loss_view": 0.0}
     assert OptimOptions.parse({"lr": 1e-3}).lr == 1e-3

@@ -25,6 +25,7 @@ train:
   num_frames: 2000
   seed: 0
   scene: {max_people: 5}
+  occlusion_labels: false       # true: also joints_2d_seen, for model.loss.weights.loss_view > 0
 
 eval_sets:
   CMU0:

@@ -37,6 +37,7 @@ train:
   distance_range: [1.0, 1.9]    # cameras' horizontal distance, half-diagonals of the space
   fov_range: [0.5, 1.0]         # field of view, multiples of the angle the space's half-diagonal subtends
   scene: {max_people: 5}
+  occlusion_labels: false       # true: also joints_2d_seen, for model.loss.weights.loss_view > 0
 
 eval_sets:
   anyrig:                   # test: random rigs of another seed (none of the suite's cameras)

@@ -73,7 +73,9 @@ eval_sets: []                  # set by the task: the data config's evaluation s
 loss:
   # published 5 / 5 / 2; the 3D term (mm) is down-weighted here: at 320 px one pixel is ~18 mm
   # (~6 mm at the published 960 px), so 5 / 5 lets the 3D term dominate the 2D one ~3x more
-  weights: {loss_3d: 0.5, loss_2d: 5.0, loss_ce: 2.0}
+  # loss_view: the occlusion term (model.losses.view_loss), off at 0; > 0 needs training frames
+  # with occlusion labels (data.train.occlusion_labels=true, synthetic data)
+  weights: {loss_3d: 0.5, loss_2d: 5.0, loss_ce: 2.0, loss_view: 0.0}
   layer_weighting: none        # none | exp | linear | final_only
   # quality: the last layer's classifier learns exp(-MPJPE / quality_tau) of its own output, so the
   # scores rank a person's duplicates (NMS keeps the top one) and the detections by accuracy; the

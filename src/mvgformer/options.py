@@ -48,7 +48,7 @@ def _choice(group: str, key: str, value: Any, allowed) -> None:
         raise OptionsError(f"model.{group}.{key}: '{value}' is not one of {list(allowed)}")
 
 
-LOSS_TERMS = ("loss_3d", "loss_2d", "loss_ce")
+LOSS_TERMS = ("loss_3d", "loss_2d", "loss_ce", "loss_view")
 
 
 @dataclass
@@ -61,10 +61,15 @@ class LossOptions(_Options):
     ``quality_layers``: ``last`` (that rule) or ``all`` (every layer learns the quality of its
     own output; pair it with a ``net.filter_threshold`` on that scale, e.g. exp(-300 / tau)).
     ``quality_from``: ``layer`` (the last layer's own output) or ``step`` (the pose the
-    learning-free last step, ``net.final_step``, makes of it: what evaluation reports)."""
+    learning-free last step, ``net.final_step``, makes of it: what evaluation reports).
+    ``weights.loss_view`` (default 0, off): the occlusion term, ``-log`` of the triangulation
+    weight a joint's views that see it on its own pixels get together (needs training frames
+    with ``occlusion_labels``, :func:`mvgformer.model.losses.view_loss`)."""
 
     GROUP = "loss"
-    weights: Dict[str, float] = field(default_factory=lambda: {"loss_3d": 5.0, "loss_2d": 5.0, "loss_ce": 2.0})
+    weights: Dict[str, float] = field(
+        default_factory=lambda: {"loss_3d": 5.0, "loss_2d": 5.0, "loss_ce": 2.0, "loss_view": 0.0}
+    )
     layer_weighting: str = "none"
     ce_target: str = "binary"
     quality_tau: float = 100.0

@@ -4,7 +4,14 @@ import pytest
 import torch
 
 from mvgformer.model import layer_weights, sigmoid_focal_loss
-from mvgformer.model.losses import inverse_sigmoid, layer_losses, quality_focal_loss, quality_targets
+from mvgformer.model.losses import (
+    inverse_sigmoid,
+    layer_losses,
+    quality_focal_loss,
+    quality_targets,
+    total_loss,
+    view_loss,
+)
 from mvgformer.model.outputs import LayerOutput
 
 
@@ -124,3 +131,62 @@ def test_layer_losses_with_quality_targets_use_the_output_error():
     assert binary == pytest.approx(math.log(2) * 0.25 * 0.25 + 5 * negative)
     with pytest.raises(ValueError, match="pair_query"):
         layer_losses(*args, quality_tau=100.0)
+
+
+def test_view_loss_hand_values():
+    """-log of the weight on the views that see the joint, over joints seen by >= 2 views."""
+    conf = torch.tensor([0.5, 0.3, 0.2])[None, :, None, None].repeat(1, 1, 1, 3)  # (B=1, V=3, R=1, J=3)
+    seen = torch.tensor([[True, False, True], [False, False, True], [True, True, True]]).T  # (V, J)
+    seen = seen[None, :, None, :]  # joint 0: views 0, 2; joint 1: view 2 alone; joint 2: all
+    got = view_loss(conf, seen, num_samples=2.0)
+    # joint 0: -log 0.7; joint 1 (one view) not counted; joint 2: -log 1 = 0; / (2 persons * 3 joints)
+    assert got.item() == pytest.approx(-math.log(0.7) / 6)
+    assert view_loss(conf, torch.zeros_like(seen), 1.0).item() == 0.0
+
+
+def _view_layer(conf):
+    B, V, R, J = conf.shape
+    return LayerOutput(
+        poses_3d=torch.zeros(B, 4, J, 3),
+        scores=torch.zeros(B, 4),
+        active=torch.ones(B, 4, dtype=torch.bool),
+        logits=torch.zeros(B, 4, 2),
+        pair_poses_3d=torch.zeros(B, R, J, 3),
+        pair_poses_2d=torch.zeros(B, V, R, J, 2),
+        pair_view_conf=conf,
+    )
+
+
+def test_layer_losses_add_the_view_term_only_with_labels_and_skip_padded_pairs():
+    B, V, P, J = 1, 2, 1, 1
+    batch = {
+        "poses_3d": torch.zeros(B, P, J, 3),
+        "joints_vis": torch.ones(B, P, J, dtype=torch.bool),
+        "poses_2d": torch.zeros(B, V, P, J, 2),
+        "joints_2d_vis": torch.ones(B, V, P, J, dtype=torch.bool),
+    }
+    conf = torch.tensor([[[[0.9], [0.5]], [[0.1], [0.5]]]])  # (B, V, R=2, J): pair 1 is padding
+    args = (torch.zeros(1, 2, dtype=torch.long), torch.zeros(1, 2, dtype=torch.long))
+    mask = torch.tensor([[True, False]])
+    assert "loss_view" not in layer_losses(_view_layer(conf), batch, *args, mask, torch.zeros(1, 4), 1.0)
+    seen = {**batch, "joints_2d_seen": torch.ones(B, V, P, J, dtype=torch.bool)}
+    # both views see the joint: all the weight is on seeing views, 0 for the real pair
+    assert layer_losses(_view_layer(conf), seen, *args, mask, torch.zeros(1, 4), 1.0)["loss_view"].item() == 0.0
+    seen["joints_2d_seen"] = torch.tensor([[[[True]], [[False]]]])  # only view 0 sees it: not counted
+    assert layer_losses(_view_layer(conf), seen, *args, mask, torch.zeros(1, 4), 1.0)["loss_view"].item() == 0.0
+    V3 = torch.tensor([[[[0.6], [0.3]], [[0.3], [0.3]], [[0.1], [0.4]]]])  # (B, V=3, R=2, J)
+    b3 = {k: (torch.ones(B, 3, P, J, dtype=torch.bool) if "vis" in k else v) for k, v in batch.items()}
+    b3["poses_2d"] = torch.zeros(B, 3, P, J, 2)
+    b3["joints_2d_seen"] = torch.tensor([True, True, False])[None, :, None, None]  # views 0, 1 see it
+    got = layer_losses(_view_layer(V3), b3, *args, mask, torch.zeros(1, 4), 1.0)["loss_view"].item()
+    assert got == pytest.approx(-math.log(0.9))  # the padded pair (0.6 on a non-seeing view) is left out
+
+
+def test_total_loss_weights_the_view_term_and_needs_it_when_weighted():
+    one = {"loss_3d": torch.tensor(1.0), "loss_2d": torch.tensor(2.0), "loss_ce": torch.tensor(3.0)}
+    with_view = {**one, "loss_view": torch.tensor(4.0)}
+    w = {"loss_3d": 1.0, "loss_2d": 1.0, "loss_ce": 1.0, "loss_view": 0.5}
+    assert total_loss([with_view, with_view], w)["loss"].item() == pytest.approx(2 * (6 + 2))
+    assert total_loss([one, one], {**w, "loss_view": 0.0})["loss"].item() == pytest.approx(12)
+    with pytest.raises(ValueError, match="occlusion_labels"):
+        total_loss([one, one], w)

@@ -35,8 +35,20 @@ TARGET_SHAPES: Mapping[str, str] = {
     "joints_2d_vis": "(B, V, P, J)",
 }
 
+#: optional ground truth (synthetic frames with ``occlusion_labels``): ``joints_2d_seen``
+#: (B, V, P, J) bool, the joint is in the view *and* its pixel shows its own person (not
+#: occluded by another person, itself or nothing rendered)
+OPTIONAL_TARGET_SHAPES: Mapping[str, str] = {"joints_2d_seen": "(B, V, P, J)"}
+
 #: person-indexed keys and the dimension of P in a sample (collate pads it)
-PERSON_DIM: Mapping[str, int] = {"poses_3d": 0, "joints_vis": 0, "person_valid": 0, "poses_2d": 1, "joints_2d_vis": 1}
+PERSON_DIM: Mapping[str, int] = {
+    "poses_3d": 0,
+    "joints_vis": 0,
+    "person_valid": 0,
+    "poses_2d": 1,
+    "joints_2d_vis": 1,
+    "joints_2d_seen": 1,
+}
 
 #: keys collated as lists instead of stacked
 LIST_KEYS: Tuple[str, ...] = ("meta",)

@@ -12,6 +12,12 @@
   binary cross-entropy), so the score ranks a person's duplicates by their accuracy. With
   ``quality_from: step`` e is the error of the pose the learning-free last step makes of that
   output (what evaluation reports), so the score ranks what is reported.
+- view (``weights.loss_view`` > 0, off by default): on frames with occlusion labels
+  (``joints_2d_seen``, synthetic data with ``occlusion_labels``), ``-log`` of the triangulation
+  weight that the views seeing a joint on its own person's pixels get together, over the joints
+  at least two views see (one seeing view cannot triangulate alone): the fusion learns to move
+  weight off occluded and out-of-view views, with no constraint on how it shares it among the
+  views that see the joint.
 All are normalised by the number of ground-truth persons in the (global) batch.
 """
 
@@ -72,6 +78,26 @@ def quality_targets(
     return out.scatter_reduce(1, pair_query, q, reduce="amax", include_self=True)
 
 
+def view_loss(pair_view_conf: Tensor, seen: Tensor, num_samples: float, eps: float = 1e-6) -> Tensor:
+    """The occlusion term of one layer: ``-log sum_v w_v seen_v`` per (pair, joint).
+
+    Args:
+        pair_view_conf: (B, V, R, J) the pairs' triangulation weights (summing to 1 over V).
+        seen: (B, V, R, J) bool, the views that see the pair's joint on its person's pixels
+            (False on padded pairs).
+        num_samples: number of ground-truth persons, >= 1.
+    Returns:
+        A scalar: the sum over the joints at least two views see (one seeing view cannot
+        triangulate the joint alone, so the term does not push all weight onto it), divided by
+        ``num_samples * J``.
+    """
+    s = seen.to(pair_view_conf.dtype)
+    mass = (pair_view_conf * s).sum(1)  # (B, R, J) the weight on the views that see the joint
+    counted = s.sum(1) >= 2  # (B, R, J)
+    nll = -mass.clamp(min=eps).log()
+    return torch.where(counted, nll, torch.zeros_like(nll)).sum() / (num_samples * seen.shape[-1])
+
+
 def layer_weights(num_layers: int, method: str) -> List[float]:
     """Per-layer loss weights: ``none`` (all 1, published), ``exp`` (0.5^(N-1-l)),
     ``linear`` ((l+1)/N), ``final_only``."""
@@ -113,8 +139,10 @@ def layer_losses(
             classification targets are :func:`quality_targets` and the loss the quality focal loss.
         quality_poses: (B, R, J, 3) the poses whose error sets the quality targets (default the
             layer's ``pair_poses_3d``; ``quality_from: step`` passes the last step's).
+        The batch's optional ``joints_2d_seen`` (B, V, P, J) with the layer's
+        ``pair_view_conf`` adds ``loss_view`` (:func:`view_loss`).
     Returns:
-        ``loss_3d``, ``loss_2d``, ``loss_ce`` scalars.
+        ``loss_3d``, ``loss_2d``, ``loss_ce`` scalars (and ``loss_view``).
     """
     m = pair_mask.to(layer.logits.dtype)
     gt3 = batch["poses_3d"][pair_batch, pair_person]  # (B, R, J, 3)
@@ -141,18 +169,32 @@ def layer_losses(
         judged = layer.pair_poses_3d if quality_poses is None else quality_poses
         targets[..., 1] = quality_targets(judged, gt3, vis3, pair_query, Q, quality_tau)
         loss_ce = quality_focal_loss(layer.logits, targets).sum() / num_samples
-    return {"loss_3d": loss_3d, "loss_2d": loss_2d, "loss_ce": loss_ce}
+    out = {"loss_3d": loss_3d, "loss_2d": loss_2d, "loss_ce": loss_ce}
+    if "joints_2d_seen" in batch and layer.pair_view_conf is not None:
+        seen = batch["joints_2d_seen"][pair_batch[:, None, :], vb, pair_person[:, None, :]]  # (B, V, R, J)
+        out["loss_view"] = view_loss(layer.pair_view_conf, seen & pair_mask[:, None, :, None], num_samples)
+    return out
 
 
 def total_loss(
     per_layer: Sequence[Dict[str, Tensor]], weights: Dict[str, float], weighting: str = "none"
 ) -> Dict[str, Tensor]:
     """Weighted sum over layers and terms; also returns each term of the last layer and each
-    layer's classification term (``loss_ce_layer<i>``)."""
+    layer's classification term (``loss_ce_layer<i>``). A term a layer lacks (``loss_view``
+    without occlusion labels) counts only where its weight is 0, else it raises."""
     lw = layer_weights(len(per_layer), weighting)
-    total = sum(
-        w * sum(weights[k] * terms[k] for k in ("loss_3d", "loss_2d", "loss_ce")) for w, terms in zip(lw, per_layer)
-    )
+    for k, v in weights.items():
+        if v and any(k not in terms for terms in per_layer):
+            raise ValueError(
+                f"model.loss.weights.{k}={v} but the batch gives no such term"
+                + (
+                    " (loss_view needs training frames with occlusion labels: data.train.occlusion_labels=true, "
+                    "synthetic data)"
+                    if k == "loss_view"
+                    else ""
+                )
+            )
+    total = sum(w * sum(weights.get(k, 0.0) * terms[k] for k in terms) for w, terms in zip(lw, per_layer))
     out = {"loss": total}
     out.update({k: v.detach() for k, v in per_layer[-1].items()})
     out.update({f"loss_ce_layer{i}": terms["loss_ce"].detach() for i, terms in enumerate(per_layer)})

@@ -185,6 +185,8 @@ class AnyRigDataset(Dataset):
         input_size: network input (width, height). scene, render: as for
             :class:`SyntheticMultiViewDataset` (``scene.area`` is the sample's own).
         name: the ``dataset`` entry of ``meta``.
+        occlusion_labels: add ``joints_2d_seen`` to each sample (as
+            :class:`SyntheticMultiViewDataset`).
     """
 
     def __init__(
@@ -201,6 +203,7 @@ class AnyRigDataset(Dataset):
         scene: Optional[Union[SceneConfig, Mapping]] = None,
         render: Optional[Union[RenderConfig, Mapping]] = None,
         name: str = "anyrig",
+        occlusion_labels: bool = False,
     ) -> None:
         if int(num_frames) < 1:
             raise ValueError(f"any-rig dataset: num_frames must be >= 1, got {num_frames}")
@@ -227,6 +230,7 @@ class AnyRigDataset(Dataset):
         SceneConfig.from_dict(self.scene)  # fails early on a bad option
         self.render_config = render
         self.name = name
+        self.occlusion_labels = bool(occlusion_labels)
 
     def __len__(self) -> int:
         return self.num_frames
@@ -266,6 +270,7 @@ class AnyRigDataset(Dataset):
             render=self.render_config,
             name=self.name,
             sequence=f"synthetic_anyrig_s{self.seed}",
+            occlusion_labels=self.occlusion_labels,
         )
 
     def __getitem__(self, index: int) -> dict:

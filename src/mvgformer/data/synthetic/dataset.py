@@ -23,6 +23,7 @@ from ...geometry import PANOPTIC15, Camera, CameraError, CaptureSpace, Rig, stac
 from ...geometry.affine import content_box, get_affine, transform_camera
 from ..images import normalize_images
 from ..sample import assemble_sample, project_ground_truth
+from .occlusion import joints_seen
 from .renderer import RenderConfig, Renderer
 from .scene import Scene, SceneConfig, people_space, placement_area, resolve_rig, sample_scene
 
@@ -55,6 +56,9 @@ class SyntheticMultiViewDataset(Dataset):
             move in (:func:`~.scene.people_space` of the placement area).
         name: the ``dataset`` entry of ``meta``. sequence: the ``sequence`` entry (default
             ``synthetic_<rig>_s<seed>``).
+        occlusion_labels: also render the label maps and add ``joints_2d_seen`` (V, P, J) bool
+            to each sample: the joint is in the view on its own person's pixels
+            (:func:`~.occlusion.joints_seen`), what ``model.loss.weights.loss_view`` trains on.
     """
 
     def __init__(
@@ -71,6 +75,7 @@ class SyntheticMultiViewDataset(Dataset):
         space: Optional[Union[CaptureSpace, Mapping]] = None,
         name: str = "synthetic",
         sequence: Optional[str] = None,
+        occlusion_labels: bool = False,
     ) -> None:
         if int(num_frames) < 1:
             raise ValueError(f"synthetic dataset: num_frames must be >= 1, got {num_frames}")
@@ -93,6 +98,7 @@ class SyntheticMultiViewDataset(Dataset):
         self.scene_config = scene if isinstance(scene, SceneConfig) else SceneConfig.from_dict(scene)
         self.render_config = render if isinstance(render, RenderConfig) else RenderConfig.from_dict(render)
         self.name = name
+        self.occlusion_labels = bool(occlusion_labels)
         self.sequence = sequence or f"synthetic_{self.rig.name}_s{self.seed}"
         self.affines = np.stack([get_affine(c.image_size, self.input_size) for c in self.cameras])  # (V, 3, 3)
         self.render_cameras = [transform_camera(c, a, self.input_size) for c, a in zip(self.cameras, self.affines)]
@@ -169,7 +175,7 @@ class SyntheticMultiViewDataset(Dataset):
         return torch.from_numpy(poses), torch.from_numpy(vis), torch.arange(max_p) < n
 
     def __getitem__(self, index: int) -> dict:
-        images, _, scene = self.render(index)
+        images, label_maps, scene = self.render(index, labels=self.occlusion_labels)
         poses, vis, valid = self._persons(scene)
         meta = {
             "dataset": self.name,
@@ -181,6 +187,9 @@ class SyntheticMultiViewDataset(Dataset):
             "num_persons": scene.num_persons,
         }
         space = (self.space.center, self.space.size)
-        return assemble_sample(
+        sample = assemble_sample(
             normalize_images(images), self._tensors, self.affines, poses, vis, valid, space, int(index), meta
         )
+        if label_maps is not None:
+            sample["joints_2d_seen"] = joints_seen(label_maps, sample["poses_2d"], sample["joints_2d_vis"])
+        return sample
