@@ -215,7 +215,7 @@ def test_a_rig_randomized_run_trains_and_validates_with_varying_views(tmp_path):
     ].endswith("AnyRigDataset")
 
 
-@pytest.mark.parametrize("lever", ["ref", "heat_gated", "quality_step"])
+@pytest.mark.parametrize("lever", ["ref", "heat_gated", "quality_step", "occlusion_term"])
 def test_a_rig_randomized_run_trains_and_validates_with_each_decoder_lever(tmp_path, lever):
     """The decoder ablation's levers (conf/lever/) through real training on random rigs of 2-4 views."""
     from mvgformer.tasks.train import train
@@ -230,3 +230,11 @@ def test_a_rig_randomized_run_trains_and_validates_with_each_decoder_lever(tmp_p
     assert net["query_init"] == "proposals" and net["final_step"] == "peaks" and net["final_step_search"] == "limbs"
     loss = run_config(load_checkpoint(tmp_path / "run" / "checkpoints" / "best.ckpt"))["model"]["loss"]
     assert loss["quality_from"] == ("step" if lever == "quality_step" else "layer")
+    assert loss["weights"]["loss_view"] == (20.0 if lever == "occlusion_term" else 0.0)
+    if lever == "occlusion_term":  # the term trained: logged by the run's CSV logger, finite
+        import csv
+
+        logs = list((tmp_path / "run").rglob("metrics.csv"))
+        rows = [r for f in logs for r in csv.DictReader(f.open())]
+        terms = [float(r["train/loss_view"]) for r in rows if r.get("train/loss_view")]
+        assert terms and all(np.isfinite(terms))
