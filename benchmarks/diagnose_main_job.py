@@ -8,7 +8,8 @@ Prints (1) the 2D error of the heatmap maximum within 3 heatmap pixels of each t
 for joints visible in the view (on their person's pixels) and occluded ones; (2) the MPJPE per
 person of a confidence-weighted triangulation of those maxima with the true association, from
 every view the joint projects into, occluded or not (a reference, not a bound: on three-camera
-rigs an occluded view's maximum can pull it off, and the decoder does better there); (1b) how
+rigs an occluded view's maximum can pull it off, and the decoder does better there), and the same
+from only the views that see the joint on its own pixels (a perfect occlusion-aware fusion); (1b) how
 many views see each joint on its own pixels: a joint seen by fewer than two has no triangulation
 from visible evidence, whatever reads it; (3) per decoder layer, the MPJPE of the queries
 assigned to each person (KNN, as in training) and of the best active query, and for the assigned
@@ -56,7 +57,7 @@ def main() -> None:
     ds = rig_frames(ckpt, a)
     W, H = ds.input_size
     bb = module.net.backbone
-    e_vis, e_occ, oracle = [], [], []
+    e_vis, e_occ, oracle, oracle_seen = [], [], [], []
     seen_by = []  # per person, (J,) the number of views each joint is visible in (on its own pixels)
     layers = module.net.N
     pair_err = [[] for _ in range(layers)]
@@ -82,6 +83,7 @@ def main() -> None:
             P = int(s["person_valid"].sum())
             uv = torch.zeros(1, V, P * J, 2)
             wt = torch.zeros(1, V, P * J)
+            own = torch.zeros(1, V, P * J, dtype=torch.bool)  # the view sees the joint on its own pixels
             seen = torch.zeros(P, J, dtype=torch.long)
             for v, p, j in s["joints_2d_vis"][:, :P].nonzero().tolist():
                 g = s["poses_2d"][v, p, j]
@@ -95,11 +97,16 @@ def main() -> None:
                 gx, gy = min(max(int(g[0]), 0), W - 1), min(max(int(g[1]), 0), H - 1)
                 visible = bool(labels[v, gy, gx] == p + 1)
                 seen[p, j] += int(visible)
+                own[0, v, p * J + j] = visible
                 (e_vis if visible else e_occ).append(float((pred - g).norm()))
                 uv[0, v, p * J + j], wt[0, v, p * J + j] = pred, max(float(win.max()), 1e-3)
             seen_by += list(seen)
             X, _ = triangulate_from_views(uv, wt, {k: s[k][None] for k in CAMERA_KEYS})
             oracle += (X[0] - s["poses_3d"][:P].reshape(-1, 3)).norm(dim=-1).view(P, J).mean(1).tolist()
+            # a perfect occlusion-aware fusion: only the views that see the joint (all, where fewer than 2 do)
+            only = torch.where((own.sum(1, keepdim=True) >= 2) & ~own, torch.zeros_like(wt), wt)
+            X, _ = triangulate_from_views(uv, only, {k: s[k][None] for k in CAMERA_KEYS})
+            oracle_seen += (X[0] - s["poses_3d"][:P].reshape(-1, 3)).norm(dim=-1).view(P, J).mean(1).tolist()
             b = collate_samples([s])
             gt = b["poses_3d"][0]
             if a.gt_noise > 0:  # the decoder starts from noisy true poses (query_init refine)
@@ -148,6 +155,11 @@ def main() -> None:
     print(
         f"oracle triangulation of the heatmap maxima: MPJPE per person median {np.median(orc):.1f} mm, "
         f"mean {np.mean(orc):.1f} mm, < 100 mm {np.mean(orc < 100):.2f}"
+    )
+    ors = np.array(oracle_seen)
+    print(
+        f"the same from only the views that see each joint (all views where fewer than 2 do): median "
+        f"{np.median(ors):.1f} mm, mean {np.mean(ors):.1f} mm, < 100 mm {np.mean(ors < 100):.2f}"
     )
     sb = torch.stack(seen_by).numpy()  # (people, J)
     print(
