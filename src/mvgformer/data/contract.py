@@ -36,8 +36,8 @@ TARGET_SHAPES: Mapping[str, str] = {
 }
 
 #: optional ground truth (synthetic frames with ``occlusion_labels``): ``joints_2d_seen``
-#: (B, V, P, J) bool, the joint is in the view *and* its pixel shows its own person (not
-#: occluded by another person, itself or nothing rendered)
+#: (B, V, P, J) bool, the joint is in the view *and* its pixel shows its own person (not another
+#: person or the background; a joint behind its own body counts as seen)
 OPTIONAL_TARGET_SHAPES: Mapping[str, str] = {"joints_2d_seen": "(B, V, P, J)"}
 
 #: person-indexed keys and the dimension of P in a sample (collate pads it)

@@ -1,10 +1,11 @@
 """Which views see a joint on its own person's pixels: the occlusion labels of a synthetic frame.
 
 A joint projected into a view (``joints_2d_vis``: in front of the camera, inside the image) can
-still be hidden there, behind another person, behind its own body, or outside every rendered
-surface. The renderer's label maps say whose surface each pixel shows (0 background, ``p + 1``
-person ``p``); a joint counts as *seen* in a view when the pixel nearest its projection shows its
-own person. Training reads these labels to teach the fusion which views to trust
+still be hidden there, behind another person or where no surface of its own person is drawn. The
+renderer's label maps say whose surface each pixel shows (0 background, ``p + 1`` person ``p``);
+a joint counts as *seen* in a view when the pixel nearest its projection shows its own person.
+The maps name persons, not limbs, so a joint behind its own body still counts as seen.
+Training reads these labels to teach the fusion which views to trust
 (``model.loss.weights.loss_view``, :func:`mvgformer.model.losses.view_loss`).
 """
 
