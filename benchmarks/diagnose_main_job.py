@@ -35,6 +35,7 @@ import torch
 from _testset import add_rig_arguments, diagnosed_module, rig_frames
 from mvgformer.data.collate import collate_samples
 from mvgformer.data.contract import CAMERA_KEYS
+from mvgformer.data.synthetic.occlusion import joints_seen
 from mvgformer.geometry.network_views import project_to_views, triangulate_from_views
 from mvgformer.model import assign
 from mvgformer.model.queries import grid_anchors, noisy_gt_anchors
@@ -77,14 +78,13 @@ def main() -> None:
         for i in range(len(ds)):
             s = ds[i]
             _, labels, _ = ds.render(i, labels=True)
+            seen_all = joints_seen(labels, s["poses_2d"], s["joints_2d_vis"])  # (V, P, J) on its own pixels
             _, hm = bb(s["images"], heatmaps=True)
             V, J, h, w = hm.shape
             st = W / w
             P = int(s["person_valid"].sum())
             uv = torch.zeros(1, V, P * J, 2)
             wt = torch.zeros(1, V, P * J)
-            own = torch.zeros(1, V, P * J, dtype=torch.bool)  # the view sees the joint on its own pixels
-            seen = torch.zeros(P, J, dtype=torch.long)
             for v, p, j in s["joints_2d_vis"][:, :P].nonzero().tolist():
                 g = s["poses_2d"][v, p, j]
                 cx, cy = [int(round(c)) for c in ((g + 0.5) / st - 0.5).tolist()]
@@ -94,16 +94,13 @@ def main() -> None:
                 win = hm[v, j, y0:y1, x0:x1]
                 yy, xx = divmod(int(win.argmax()), win.shape[1])
                 pred = torch.tensor([(xx + x0 + 0.5) * st - 0.5, (yy + y0 + 0.5) * st - 0.5])
-                gx, gy = min(max(int(g[0]), 0), W - 1), min(max(int(g[1]), 0), H - 1)
-                visible = bool(labels[v, gy, gx] == p + 1)
-                seen[p, j] += int(visible)
-                own[0, v, p * J + j] = visible
-                (e_vis if visible else e_occ).append(float((pred - g).norm()))
+                (e_vis if bool(seen_all[v, p, j]) else e_occ).append(float((pred - g).norm()))
                 uv[0, v, p * J + j], wt[0, v, p * J + j] = pred, max(float(win.max()), 1e-3)
-            seen_by += list(seen)
+            seen_by += list(seen_all[:, :P].sum(0))  # (J,) per person
             X, _ = triangulate_from_views(uv, wt, {k: s[k][None] for k in CAMERA_KEYS})
             oracle += (X[0] - s["poses_3d"][:P].reshape(-1, 3)).norm(dim=-1).view(P, J).mean(1).tolist()
             # a perfect occlusion-aware fusion: only the views that see the joint (all, where fewer than 2 do)
+            own = seen_all[:, :P].reshape(1, V, P * J)  # point p * J + j
             only = torch.where((own.sum(1, keepdim=True) >= 2) & ~own, torch.zeros_like(wt), wt)
             X, _ = triangulate_from_views(uv, only, {k: s[k][None] for k in CAMERA_KEYS})
             oracle_seen += (X[0] - s["poses_3d"][:P].reshape(-1, 3)).norm(dim=-1).view(P, J).mean(1).tolist()
@@ -125,10 +122,7 @@ def main() -> None:
             person = out.pair_person[0]
             gt2, vis2 = b["poses_2d"][0][:, person], b["joints_2d_vis"][0][:, person]  # (V, R, J, 2), (V, R, J)
             V, R, J = vis2.shape
-            px = gt2[..., 0].long().clamp(0, W - 1)  # (V, R, J)
-            py = gt2[..., 1].long().clamp(0, H - 1)
-            lab = torch.as_tensor(labels).long()[torch.arange(V)[:, None, None], py, px]  # (V, R, J)
-            own = vis2 & (lab == (person + 1)[None, :, None])
+            own = seen_all[:, person]  # (V, R, J)
             hid = vis2 & ~own
             cams = {k: b[k] for k in CAMERA_KEYS}
             net_px = torch.tensor([float(W), float(H)])

@@ -183,17 +183,12 @@ def total_loss(
     layer's classification term (``loss_ce_layer<i>``). A term a layer lacks (``loss_view``
     without occlusion labels) counts only where its weight is 0, else it raises."""
     lw = layer_weights(len(per_layer), weighting)
-    for k, v in weights.items():
-        if v and any(k not in terms for terms in per_layer):
-            raise ValueError(
-                f"model.loss.weights.{k}={v} but the batch gives no such term"
-                + (
-                    " (loss_view needs training frames with occlusion labels: data.train.occlusion_labels=true, "
-                    "synthetic data)"
-                    if k == "loss_view"
-                    else ""
-                )
-            )
+    missing = [k for k, v in weights.items() if v and any(k not in terms for terms in per_layer)]
+    if missing:  # only loss_view is optional
+        raise ValueError(
+            f"model.loss.weights: {missing} weighted but the batch gives no such term (loss_view needs training "
+            "frames with occlusion labels: data.train.occlusion_labels=true, synthetic data)"
+        )
     total = sum(w * sum(weights.get(k, 0.0) * terms[k] for k in terms) for w, terms in zip(lw, per_layer))
     out = {"loss": total}
     out.update({k: v.detach() for k, v in per_layer[-1].items()})
